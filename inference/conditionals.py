@@ -1,0 +1,240 @@
+"""Full conditionals of ReSCAM (eqs. 2-13), as small pure functions of one chain and one word list.
+
+The sweep in :mod:`rescam.inference.kernel` composes them in this order:
+
+1. :func:`crp_gibbs` - C_n | C_-n, params, with pi_n and z_n summed out (blocked; sequential scan
+   because the CRP couples the scenes).
+2. :func:`draw_reference` / :func:`draw_word_position` - pi_n, z_n | C_n (independent across scenes).
+3. :func:`draw_phi`, :func:`draw_psi` - Dirichlet, eqs. (11)-(12).
+4. :func:`draw_mu_lam` - Normal-Gamma, eqs. (3)-(4).
+5. :func:`draw_nu` - von Mises, eq. (5) (conjugate given kappa).
+6. :func:`mh_kappa` - random-walk Metropolis-Hastings on log kappa, eq. (6) (the paper's MH step).
+
+Empty concept slots get exact prior draws in 3-6: they are the auxiliary tables of Neal (2000),
+Algorithm 8, that a scene may open in step 1.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import lax
+from jax.scipy.special import logsumexp
+from numpyro.distributions import VonMises
+
+from rescam.models.distributions import (
+    inverse_cdf_categorical,
+    log_i0,
+    normal_logpdf,
+    uniform_location_logpdf,
+    von_mises_logpdf,
+)
+from rescam.models.rescam import Hyper
+
+TINY = float(jnp.finfo(jnp.float32).tiny)
+
+
+class Data(NamedTuple):
+    """One word list's observations: x = (distance, angle) [N, J] each, words [N, T]."""
+
+    distance: jax.Array
+    angle: jax.Array
+    cand_mask: jax.Array
+    words: jax.Array
+    word_mask: jax.Array
+
+
+def log_reference_table(data: Data, mu, lam, nu, kappa, e):
+    """log p(x'_n, pi_n = j | C_n = s, params) of eqs. (2), (7) for all n, j, s -> [N, J, S].
+
+    The reference candidate j is scored by N x vM, every other real candidate by U(0,e) x U(0,2pi);
+    the uniform term of j itself is removed from the scene's total, and a scene where another
+    candidate lies beyond e cannot have j as reference (its uniform density is 0)."""
+    l, t, m = data.distance, data.angle, data.cand_mask
+    ref = normal_logpdf(l, mu, lam)[..., None] + von_mises_logpdf(t[..., None], nu, kappa)
+    unif = uniform_location_logpdf(l, e)
+    out = m & ~jnp.isfinite(unif)
+    finite_sum = jnp.sum(jnp.where(m & ~out, unif, 0.0), axis=1, keepdims=True)
+    others_out = jnp.sum(out, axis=1, keepdims=True) - out
+    rest = jnp.where(others_out > 0, -jnp.inf, finite_sum - jnp.where(out, 0.0, unif))
+    log_prior = -jnp.log(jnp.sum(m, axis=1, keepdims=True))
+    return jnp.where(m[..., None], ref + (rest + log_prior)[..., None], -jnp.inf)
+
+
+def log_word_table(data: Data, phi, psi):
+    """log p(w_n, z_n = i | C_n = s, phi, psi) of eqs. (10), (13), up to the constant prod psi(w_n.)
+    that does not depend on (i, s) -> [N, T, S]."""
+    log_phi = jnp.log(jnp.maximum(phi, TINY))  # float32 Dirichlet draws may underflow to 0
+    log_psi = jnp.log(jnp.maximum(psi, TINY))
+    w, m = data.words, data.word_mask
+    log_prior = -jnp.log(jnp.sum(m, axis=1, keepdims=True))
+    table = log_phi.T[w] - (log_psi[w] - log_prior)[..., None]
+    return jnp.where(m[..., None], table, -jnp.inf)
+
+
+def crp_gibbs(key, c, marginal, partition_prior):
+    """Sequential Gibbs for C (eq. 8): C_n ~ p(C_n | C_-n) p(x_n, w_n | C_n) for n = 1..N.
+
+    ``marginal`` [N, S] is log p(x_n, w_n | C_n = s) with pi_n, z_n summed out. Under the CRP an
+    occupied slot weighs n_-n,s and each empty slot alpha / #empty (Neal 2000, Algorithm 8)."""
+    s = marginal.shape[1]
+    us = jax.random.uniform(key, (c.shape[0],))
+    counts = jnp.zeros(s, jnp.int32).at[c].add(1)
+
+    def body(n, carry):
+        c, counts = carry
+        counts = counts.at[c[n]].add(-1)
+        logits = partition_prior.seat_log_weights(counts) + marginal[n]
+        new = inverse_cdf_categorical(us[n], logits)
+        return c.at[n].set(new), counts.at[new].add(1)
+
+    c, _ = lax.fori_loop(0, c.shape[0], body, (c.astype(jnp.int32), counts))
+    return c
+
+
+def draw_reference(key, ref_table, c):
+    """pi_n | C_n (eqs. 2, 7): categorical over candidates, independent across scenes."""
+    logits = jnp.take_along_axis(ref_table, c[:, None, None], axis=2)[..., 0]
+    return inverse_cdf_categorical(jax.random.uniform(key, c.shape), logits)
+
+
+def draw_word_position(key, word_table, c):
+    """z_n | C_n (eqs. 10, 13): categorical over word positions, independent across scenes."""
+    logits = jnp.take_along_axis(word_table, c[:, None, None], axis=2)[..., 0]
+    return inverse_cdf_categorical(jax.random.uniform(key, c.shape), logits)
+
+
+def _dirichlet(key, concentration):
+    g = jax.random.gamma(key, concentration)
+    return g / jnp.sum(g, axis=-1, keepdims=True)
+
+
+def location_words(data: Data, z):
+    return jnp.take_along_axis(data.words, z[:, None], axis=1)[:, 0]
+
+
+def draw_phi(key, data: Data, c, z, num_concepts, vocab_size, beta):
+    """phi_s | C, z, w ~ Dir(beta^R + counts of the location words of concept s), eq. (11)."""
+    counts = jnp.zeros((num_concepts, vocab_size), jnp.float32).at[c, location_words(data, z)].add(1.0)
+    return _dirichlet(key, beta + counts)
+
+
+def draw_psi(key, data: Data, z, beta, vocab_size):
+    """psi | z, w ~ Dir(beta^psi + counts of all other words), eq. (12)."""
+    not_loc = data.word_mask & (jnp.arange(data.words.shape[1]) != z[:, None])
+    counts = jnp.zeros(vocab_size, jnp.float32).at[data.words].add(not_loc.astype(jnp.float32))
+    return _dirichlet(key, beta + counts)
+
+
+def reference_values(data: Data, pi):
+    """(distance, angle) of each scene's current reference candidate."""
+    d = jnp.take_along_axis(data.distance, pi[:, None], axis=1)[:, 0]
+    a = jnp.take_along_axis(data.angle, pi[:, None], axis=1)[:, 0]
+    return d, a
+
+
+def draw_mu_lam(key, d, prior):
+    """(mu, lam) | reference distances ~ Normal-Gamma posterior of eqs. (3)-(4)."""
+    n = d.shape[0]
+    mean = jnp.mean(d)
+    lam_n = prior.lambda0 + n
+    mu_n = (prior.lambda0 * prior.mu0 + n * mean) / lam_n
+    a_n = prior.a0 + 0.5 * n
+    b_n = prior.b0 + 0.5 * (jnp.sum((d - mean) ** 2) + prior.lambda0 * n * (mean - prior.mu0) ** 2 / lam_n)
+    k1, k2 = jax.random.split(key)
+    lam = jax.random.gamma(k1, a_n) / b_n
+    mu = mu_n + jax.random.normal(k2) / jnp.sqrt(lam_n * lam)
+    return mu, lam
+
+
+def concept_angle_stats(c, theta, s):
+    """Per concept: number of scenes and sums of (cos, sin) of the reference angles."""
+    onehot = jax.nn.one_hot(c, s, dtype=jnp.float32)
+    n_s = jnp.sum(onehot, axis=0)
+    return n_s, onehot.T @ jnp.cos(theta), onehot.T @ jnp.sin(theta)
+
+
+def draw_nu(key, stats, kappa, prior):
+    """nu_s | kappa_s, data ~ vM(atan2(R_y, R_x), |R|), R = kappa0 u(nu0) + kappa_s sum_n u(theta_n), eq. (5)."""
+    _, sum_cos, sum_sin = stats
+    rx = prior.concentration * math.cos(prior.loc) + kappa * sum_cos
+    ry = prior.concentration * math.sin(prior.loc) + kappa * sum_sin
+    r = jnp.sqrt(rx**2 + ry**2)
+    loc = jnp.arctan2(ry, rx)
+    k1, k2 = jax.random.split(key)
+    draw = VonMises(loc, jnp.maximum(r, 1e-6)).sample(k1)
+    uniform = jax.random.uniform(k2, r.shape, minval=-math.pi, maxval=math.pi)
+    return jnp.where(r < 1e-6, uniform, draw)  # no prior pull and no data: uniform circle
+
+
+class KappaMHInfo(NamedTuple):
+    accept_prob: jax.Array  # mean Metropolis acceptance probability over concepts and steps
+
+
+def kappa_log_target(log_kappa, n_s, sum_cos_dev, kappa_prior):
+    """log p(log kappa_s | nu_s, data): prior (eq. 6) with the log-Jacobian, plus the vM likelihood
+    sum_n [kappa cos(theta_n - nu_s) - log I0(kappa)] of the scenes in concept s."""
+    kappa = jnp.exp(log_kappa)
+    return kappa_prior.log_prob(kappa) + log_kappa + kappa * sum_cos_dev - n_s * log_i0(kappa)
+
+
+def mh_kappa(key, kappa, nu, stats, kappa_prior, step, num_steps):
+    """Random-walk MH on log kappa_s (``num_steps`` steps, all concepts in parallel); empty concepts
+    are drawn from the prior exactly."""
+    n_s, sum_cos, sum_sin = stats
+    sum_cos_dev = sum_cos * jnp.cos(nu) + sum_sin * jnp.sin(nu)  # sum_n cos(theta_n - nu_s)
+    target = lambda lk: kappa_log_target(lk, n_s, sum_cos_dev, kappa_prior)  # noqa: E731
+
+    def one_step(carry, key):
+        lk, lp = carry
+        k1, k2 = jax.random.split(key)
+        prop = lk + step * jax.random.normal(k1, lk.shape)
+        lp_prop = target(prop)
+        log_ratio = jnp.where(jnp.isfinite(lp_prop), lp_prop - lp, -jnp.inf)
+        accept = jnp.log(jax.random.uniform(k2, lk.shape)) < log_ratio
+        return (jnp.where(accept, prop, lk), jnp.where(accept, lp_prop, lp)), jnp.minimum(
+            1.0, jnp.exp(log_ratio)
+        )
+
+    k_mh, k_prior = jax.random.split(key)
+    lk0 = jnp.log(kappa)
+    (lk, _), acc = lax.scan(one_step, (lk0, target(lk0)), jax.random.split(k_mh, num_steps))
+    occupied = n_s > 0
+    prior_draw = kappa_prior.sample(k_prior, kappa.shape)
+    new_kappa = jnp.where(occupied, jnp.exp(lk), prior_draw)
+    mean_acc = jnp.sum(jnp.where(occupied, jnp.mean(acc, 0), 0.0)) / jnp.maximum(jnp.sum(occupied), 1)
+    return new_kappa.astype(kappa.dtype), KappaMHInfo(mean_acc)
+
+
+def update_parameters(key, data: Data, sites: dict, hyper: Hyper, step):
+    """Steps 3-6 of the sweep: every continuous site given the discrete latents (C, pi, z)."""
+    pr, s, v = hyper.cfg.priors, hyper.s_max, hyper.vocab_size
+    c, pi, z = sites["C"], sites["pi"], sites["z"]
+    k = jax.random.split(key, 5)
+    phi = draw_phi(k[0], data, c, z, s, v, pr.words.beta_R)
+    psi = draw_psi(k[1], data, z, pr.words.beta_psi, v)
+    d, theta = reference_values(data, pi)
+    mu, lam = draw_mu_lam(k[2], d, pr.distance)
+    stats = concept_angle_stats(c, theta, s)
+    nu = draw_nu(k[3], stats, sites["kappa"], pr.nu)
+    kappa, info = mh_kappa(
+        k[4], sites["kappa"], nu, stats, hyper.kappa_prior(), step, hyper.cfg.inference.kappa_mh_steps
+    )
+    f32 = lambda a: jnp.asarray(a, jnp.float32)  # noqa: E731  keep the scan carry's dtypes fixed
+    new = dict(sites, mu=f32(mu), lam=f32(lam), nu=f32(nu), kappa=f32(kappa), phi=f32(phi), psi=f32(psi))
+    return new, info
+
+
+def update_discrete(key, data: Data, sites: dict, hyper: Hyper):
+    """Steps 1-2 of the sweep: C by sequential CRP Gibbs with (pi, z) summed out, then pi and z."""
+    k1, k2, k3 = jax.random.split(key, 3)
+    ref_table = log_reference_table(data, sites["mu"], sites["lam"], sites["nu"], sites["kappa"], hyper.e)
+    word_table = log_word_table(data, sites["phi"], sites["psi"])
+    marginal = logsumexp(ref_table, axis=1) + logsumexp(word_table, axis=1)
+    c = crp_gibbs(k1, sites["C"], marginal, hyper.partition_prior(data.words.shape[0]))
+    pi = draw_reference(k2, ref_table, c)
+    z = draw_word_position(k3, word_table, c)
+    return dict(sites, C=c, pi=pi, z=z)

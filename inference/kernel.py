@@ -1,0 +1,188 @@
+"""The ReSCAM Gibbs/MH kernel as a NumPyro ``MCMCKernel``.
+
+One ``sample`` call is one sweep of paper section 3.3.2 over every latent of eq. (15):
+
+1. C_n (eq. 8) by sequential CRP Gibbs, with pi_n (eq. 7) and z_n (eq. 13) summed out;
+2. pi_n and z_n given C_n;
+3. phi (eq. 11), psi (eq. 12) by conjugate Dirichlet draws;
+4. mu, lam (eqs. 3-4) by their Normal-Gamma conditional;
+5. nu_s (eq. 5) by its von Mises conditional given kappa_s;
+6. kappa_s (eq. 6) by random-walk Metropolis-Hastings on log kappa, step size adapted to
+   ``kappa_target_accept`` during warm-up (Robbins-Monro) and frozen afterwards.
+
+The data are read from the model's keyword arguments, so ``numpyro.infer.MCMC`` runs it like any
+kernel. When ``w`` is [L, N, T] (L candidate word-sequence lists of Algorithm 1, one shared set of
+locations) the kernel vmaps the sweep over the lists; with ``chain_method="vectorized"`` it also
+vmaps over chains. All of it is one compiled program.
+
+References: Neal (2000), *Markov chain sampling methods for Dirichlet process mixture models*,
+Algorithm 8 (empty slots as auxiliary tables); Sagara et al., sections 3.2-3.3.2.
+
+**Example**
+
+.. doctest::
+
+    >>> import jax, jax.numpy as jnp
+    >>> from numpyro.infer import MCMC
+    >>> from rescam.config import load_config
+    >>> from rescam.models.rescam import Hyper, rescam_model
+    >>> from rescam.inference.kernel import ReSCAMGibbs
+    >>> x = jnp.stack([jnp.ones((6, 2)), jnp.zeros((6, 2))], -1)    # 6 scenes, 2 candidates
+    >>> w = jnp.array([[0, 1]] * 3 + [[0, 2]] * 3)                  # 3 words
+    >>> mcmc = MCMC(ReSCAMGibbs(), num_warmup=5, num_samples=5, num_chains=2,
+    ...             chain_method="vectorized", progress_bar=False)
+    >>> mcmc.run(jax.random.PRNGKey(0), x=x, w=w, cand_mask=jnp.ones((6, 2), bool),
+    ...          word_mask=jnp.ones((6, 2), bool), hyper=Hyper(load_config(), 3))
+    >>> mcmc.get_samples()["C"].shape
+    (10, 6)
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from numpyro.infer.mcmc import MCMCKernel
+from numpyro.infer.util import log_density
+from numpyro.util import is_prng_key
+
+from rescam.models.rescam import Hyper, rescam_model
+
+from .conditionals import Data, update_discrete, update_parameters
+
+__all__ = ["ReSCAMGibbs", "ReSCAMGibbsState", "data_from_kwargs"]
+
+
+class ReSCAMGibbsState(NamedTuple):
+    """State of one chain. With L word lists, every field but ``i`` and ``rng_key`` has a leading [L]."""
+
+    i: jax.Array  # sweeps done (int32)
+    sites: dict  # mu, lam, nu, kappa, phi, psi, C, pi, z
+    log_step: jax.Array  # log of the random-walk step on log kappa
+    accept_prob: jax.Array  # mean MH acceptance probability of kappa in the last sweep
+    log_joint: jax.Array  # log density of the model at ``sites`` (eqs. 2-13)
+    n_occupied: jax.Array  # concepts with at least one scene (int32)
+    rng_key: jax.Array
+
+
+def data_from_kwargs(model_kwargs: dict) -> tuple[Data, Hyper]:
+    """The kernel's view of ``rescam_model``'s keyword arguments."""
+    x, w = model_kwargs["x"], model_kwargs["w"]
+    word_mask = jnp.asarray(model_kwargs["word_mask"], bool)
+    w = jnp.asarray(w, jnp.int32)
+    data = Data(
+        distance=jnp.asarray(x[..., 0], jnp.float32),
+        angle=jnp.asarray(x[..., 1], jnp.float32),
+        cand_mask=jnp.asarray(model_kwargs["cand_mask"], bool),
+        words=w,
+        word_mask=jnp.broadcast_to(word_mask, w.shape),
+    )
+    return data, model_kwargs["hyper"]
+
+
+class ReSCAMGibbs(MCMCKernel):
+    """Gibbs/MH sampler for ReSCAM (see the module docstring for the sweep and an example)."""
+
+    sample_field = "sites"
+
+    def __init__(self, model=rescam_model):
+        self._model = model
+        self._num_warmup = 0
+
+    @property
+    def model(self):
+        return self._model
+
+    @property
+    def default_fields(self):
+        return ("sites",)
+
+    # ---- init -------------------------------------------------------------------------------
+    def init(self, rng_key, num_warmup, init_params, model_args, model_kwargs):
+        if init_params is not None:
+            raise NotImplementedError("ReSCAMGibbs draws its own initial state; init_params is not used")
+        self._num_warmup = int(num_warmup)
+        data, hyper = data_from_kwargs(model_kwargs)
+        init_one = jax.jit(lambda key: self._init_chain(key, data, hyper))
+        return init_one(rng_key) if is_prng_key(rng_key) else jax.jit(jax.vmap(init_one))(rng_key)
+
+    def _init_chain(self, key, data: Data, hyper: Hyper):
+        k_state, k_lists = jax.random.split(key)
+        if data.words.ndim == 2:
+            lists = self._init_list(k_lists, data, hyper)
+        else:
+            keys = jax.random.split(k_lists, data.words.shape[0])
+            lists = jax.vmap(self._init_list, in_axes=(0, _list_axes(), None))(keys, data, hyper)
+        return ReSCAMGibbsState(jnp.zeros((), jnp.int32), *lists, k_state)
+
+    def _init_list(self, key, data: Data, hyper: Hyper):
+        """Discrete latents from their priors, then every continuous site from its conditional."""
+        k = jax.random.split(key, 5)
+        n = data.words.shape[0]
+        u = jax.random.uniform
+        sites = {
+            "C": hyper.partition_prior(n).sample(k[0]).astype(jnp.int32),
+            "pi": _uniform_index(u(k[1], (n,)), data.cand_mask),
+            "z": _uniform_index(u(k[2], (n,)), data.word_mask),
+            "kappa": hyper.kappa_prior().sample(k[3], (hyper.s_max,)).astype(jnp.float32),
+        }
+        step0 = jnp.log(jnp.float32(hyper.cfg.inference.kappa_init_step))
+        sites, info = update_parameters(k[4], data, sites, hyper, jnp.exp(step0))
+        return sites, step0, info.accept_prob, self._log_joint(data, hyper, sites), _occupied(sites, hyper)
+
+    # ---- sample -----------------------------------------------------------------------------
+    def sample(self, state, model_args, model_kwargs):
+        data, hyper = data_from_kwargs(model_kwargs)
+        if is_prng_key(state.rng_key):
+            return self._sample_chain(state, data, hyper)
+        return jax.vmap(self._sample_chain, in_axes=(0, None, None))(state, data, hyper)
+
+    def _sample_chain(self, state: ReSCAMGibbsState, data: Data, hyper: Hyper):
+        key, k_sweep = jax.random.split(state.rng_key)
+        args = (state.sites, state.log_step, state.i, data, hyper)
+        if data.words.ndim == 2:
+            out = self._sweep(k_sweep, *args)
+        else:
+            keys = jax.random.split(k_sweep, data.words.shape[0])
+            out = jax.vmap(self._sweep, in_axes=(0, 0, 0, None, _list_axes(), None))(keys, *args)
+        return ReSCAMGibbsState(state.i + 1, *out, key)
+
+    def _sweep(self, key, sites, log_step, i, data: Data, hyper: Hyper):
+        k1, k2 = jax.random.split(key)
+        sites = update_discrete(k1, data, sites, hyper)
+        sites, info = update_parameters(k2, data, sites, hyper, jnp.exp(log_step))
+        log_step = self._adapt(log_step, info.accept_prob, i, hyper)
+        return sites, log_step, info.accept_prob, self._log_joint(data, hyper, sites), _occupied(sites, hyper)
+
+    def _adapt(self, log_step, accept_prob, i, hyper: Hyper):
+        """Robbins-Monro on the log step during warm-up only (afterwards the chain is a fixed kernel)."""
+        target = hyper.cfg.inference.kappa_target_accept
+        new = log_step + (accept_prob - target) / (i.astype(jnp.float32) + 1.0) ** 0.6
+        return jnp.where(i < self._num_warmup, new, log_step).astype(jnp.float32)
+
+    def _log_joint(self, data: Data, hyper: Hyper, sites: dict):
+        kwargs = dict(
+            x=jnp.stack([data.distance, data.angle], -1),
+            w=data.words,
+            cand_mask=data.cand_mask,
+            word_mask=data.word_mask,
+            hyper=hyper,
+        )
+        return log_density(self._model, (), kwargs, sites)[0].astype(jnp.float32)
+
+    def get_diagnostics_str(self, state):
+        return f"kappa acc. {jnp.mean(state.accept_prob):.2f}"
+
+
+def _list_axes() -> Data:
+    """vmap axes of :class:`Data` over word lists: locations shared, words per list."""
+    return Data(distance=None, angle=None, cand_mask=None, words=0, word_mask=0)
+
+
+def _uniform_index(u, mask):
+    return jnp.minimum(jnp.floor(u * jnp.sum(mask, -1)), jnp.sum(mask, -1) - 1).astype(jnp.int32)
+
+
+def _occupied(sites: dict, hyper: Hyper):
+    return jnp.sum(jnp.zeros(hyper.s_max, jnp.int32).at[sites["C"]].add(1) > 0).astype(jnp.int32)

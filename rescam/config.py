@@ -1,0 +1,262 @@
+"""Configuration: hyperparameters (paper section 5.1, Table 8) and prior families, validated on load.
+
+A config is a TOML file whose tables mirror :class:`RescamConfig`::
+
+    [model]
+    s_max = 10                      # truncation level of the CRP of eq. (8)
+    distractor_max_distance = 5.0   # e of eq. (2)
+
+    [priors.kappa]                  # eq. (6); swap the family here, not in code
+    family = "lognormal"
+    loc = 3.0
+    scale = 0.3
+
+Every field has the paper's default, so an empty file is the paper's setting. Errors are one line
+that names the offending key (``priors.kappa.family: unknown prior family 'foo' ...``).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+import numpyro.distributions as dist
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+__all__ = ["ConfigError", "RescamConfig", "load_config", "config_to_toml"]
+
+
+class ConfigError(ValueError):
+    """A config value is missing, mistyped or impossible; the message names the key."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Real = Annotated[float, Field(allow_inf_nan=False)]
+
+
+# --- positive-support prior families (kappa of eq. 6 is sampled by MH, so any of them works) ---
+class LogNormalPrior(_Strict):
+    family: Literal["lognormal"] = "lognormal"
+    loc: Real = 3.0
+    scale: PosFloat = 0.3
+
+    def build(self) -> dist.Distribution:
+        return dist.LogNormal(self.loc, self.scale)
+
+
+class GammaPrior(_Strict):
+    family: Literal["gamma"] = "gamma"
+    concentration: PosFloat = 2.0
+    rate: PosFloat = 0.1
+
+    def build(self) -> dist.Distribution:
+        return dist.Gamma(self.concentration, self.rate)
+
+
+class InverseGammaPrior(_Strict):
+    family: Literal["inverse_gamma"] = "inverse_gamma"
+    concentration: PosFloat = 3.0
+    rate: PosFloat = 40.0
+
+    def build(self) -> dist.Distribution:
+        return dist.InverseGamma(self.concentration, self.rate)
+
+
+class HalfNormalPrior(_Strict):
+    family: Literal["half_normal"] = "half_normal"
+    scale: PosFloat = 30.0
+
+    def build(self) -> dist.Distribution:
+        return dist.HalfNormal(self.scale)
+
+
+class ExponentialPrior(_Strict):
+    family: Literal["exponential"] = "exponential"
+    rate: PosFloat = 0.05
+
+    def build(self) -> dist.Distribution:
+        return dist.Exponential(self.rate)
+
+
+KappaPrior = Annotated[
+    Union[LogNormalPrior, GammaPrior, InverseGammaPrior, HalfNormalPrior, ExponentialPrior],
+    Field(discriminator="family"),
+]
+KAPPA_FAMILIES = ("lognormal", "gamma", "inverse_gamma", "half_normal", "exponential")
+
+
+class NormalGammaPrior(_Strict):
+    """Eqs. (3)-(4): lam ~ Gamma(a0, b0) (rate b0), mu | lam ~ Normal(mu0, 1 / (lambda0 * lam))."""
+
+    family: Literal["normal_gamma"] = "normal_gamma"
+    mu0: Real = 0.0
+    lambda0: PosFloat = 1.0
+    a0: PosFloat = 1.0
+    b0: PosFloat = 1.0
+
+
+class VonMisesPrior(_Strict):
+    """Eq. (5): nu_s ~ vM(nu0, kappa0); kappa0 = 0 is the uniform circle."""
+
+    family: Literal["von_mises"] = "von_mises"
+    loc: Real = 0.0
+    concentration: NonNegFloat = 1.0
+
+
+class CRPPrior(_Strict):
+    """Eq. (8): C ~ CRP(alpha), truncated at model.s_max labelled tables."""
+
+    family: Literal["crp"] = "crp"
+    alpha: PosFloat = 1.0
+
+
+class DirichletPartitionPrior(_Strict):
+    """Finite alternative to eq. (8): C_n ~ Mult(w), w ~ Dir(concentration, ..., concentration) over
+    s_max concepts, w integrated out. Used for the exact NUTS comparison; a prior swap like any other."""
+
+    family: Literal["dirichlet"] = "dirichlet"
+    concentration: PosFloat = 0.5
+
+
+PartitionPrior = Annotated[Union[CRPPrior, DirichletPartitionPrior], Field(discriminator="family")]
+
+
+class WordPriors(_Strict):
+    """Eqs. (11)-(12): symmetric Dirichlet concentrations beta^R (location words) and beta^psi."""
+
+    beta_R: PosFloat = 0.1
+    beta_psi: PosFloat = 0.1
+
+
+class Priors(_Strict):
+    @model_validator(mode="before")
+    @classmethod
+    def _default_families(cls, data: Any) -> Any:
+        # A table that omits `family` keeps the default family (and only overrides its parameters).
+        if isinstance(data, dict):
+            data = dict(data)
+            for key, default in (("kappa", "lognormal"), ("partition", "crp")):
+                if isinstance(data.get(key), dict) and "family" not in data[key]:
+                    data[key] = {"family": default, **data[key]}
+        return data
+
+    distance: NormalGammaPrior = NormalGammaPrior()
+    nu: VonMisesPrior = VonMisesPrior()
+    kappa: KappaPrior = LogNormalPrior()
+    partition: PartitionPrior = CRPPrior()
+    words: WordPriors = WordPriors()
+
+
+class ModelSettings(_Strict):
+    s_max: Annotated[int, Field(ge=1, le=1000)] = 10
+    distractor_max_distance: PosFloat = 5.0  # e of eq. (2): non-reference distances ~ U(0, e)
+
+
+class InferenceSettings(_Strict):
+    """Table 8: burn-in 50, 100 iterations; several vectorised chains."""
+
+    num_warmup: Annotated[int, Field(ge=0)] = 50
+    num_samples: Annotated[int, Field(ge=1)] = 100
+    num_chains: Annotated[int, Field(ge=1, le=64)] = 4
+    kappa_mh_steps: Annotated[int, Field(ge=1, le=100)] = 5
+    kappa_target_accept: Annotated[float, Field(gt=0, lt=1)] = 0.44
+    kappa_init_step: PosFloat = 0.3
+    seed: Annotated[int, Field(ge=0)] = 0
+
+
+class RescamConfig(_Strict):
+    model: ModelSettings = ModelSettings()
+    priors: Priors = Priors()
+    inference: InferenceSettings = InferenceSettings()
+
+
+def _format_error(err: ValidationError, source: str) -> str:
+    first = err.errors()[0]
+    loc = ".".join(str(p) for p in first["loc"] if not _is_union_tag(p))
+    msg = first["msg"]
+    if first["type"] == "union_tag_invalid":
+        tag = first.get("input", {}).get("family") if isinstance(first.get("input"), dict) else None
+        families = KAPPA_FAMILIES if loc.startswith("priors.kappa") else _union_tags(first)
+        msg = f"unknown prior family {tag!r} (choose from {', '.join(families)})"
+        loc = f"{loc}.family"
+    elif first["type"] == "extra_forbidden":
+        msg = "unknown key"
+    more = len(err.errors()) - 1
+    tail = f" (and {more} more error{'s' if more > 1 else ''})" if more else ""
+    return f"{source}: {loc}: {msg}{tail}"
+
+
+def _is_union_tag(part: Any) -> bool:
+    return isinstance(part, str) and part in KAPPA_FAMILIES + (
+        "normal_gamma", "von_mises", "crp", "dirichlet"
+    )
+
+
+def _union_tags(error: dict) -> tuple[str, ...]:
+    expected = error.get("ctx", {}).get("expected_tags", "")
+    return tuple(t.strip(" '") for t in expected.split(","))
+
+
+def config_from_dict(data: dict, source: str = "config") -> RescamConfig:
+    """Validate a nested dict (as parsed from TOML) into a :class:`RescamConfig`."""
+    try:
+        return RescamConfig.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(_format_error(err, source)) from None
+
+
+def load_config(path: str | Path | None = None, overrides: dict | None = None) -> RescamConfig:
+    """Load a TOML config (None: the paper's defaults) and apply nested ``overrides``."""
+    data: dict = {}
+    source = "config"
+    if path is not None:
+        path = Path(path)
+        source = str(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except FileNotFoundError:
+            raise ConfigError(f"{source}: file not found") from None
+        except tomllib.TOMLDecodeError as err:
+            raise ConfigError(f"{source}: invalid TOML: {err}") from None
+    for dotted, value in (overrides or {}).items():
+        node = data
+        *parents, leaf = dotted.split(".")
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[leaf] = value
+    return config_from_dict(data, source)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return f'"{v}"'
+    if isinstance(v, float) and math.isfinite(v):
+        return repr(v)
+    return str(v)
+
+
+def config_to_toml(cfg: RescamConfig) -> str:
+    """The config actually used, as TOML that :func:`load_config` reads back to an equal config."""
+    lines: list[str] = []
+
+    def emit(prefix: str, node: dict) -> None:
+        scalars = {k: v for k, v in node.items() if not isinstance(v, dict)}
+        if scalars:
+            lines.append(f"[{prefix}]")
+            lines.extend(f"{k} = {_toml_value(v)}" for k, v in scalars.items())
+            lines.append("")
+        for k, v in node.items():
+            if isinstance(v, dict):
+                emit(f"{prefix}.{k}" if prefix else k, v)
+
+    emit("", cfg.model_dump())
+    return "\n".join(lines)
