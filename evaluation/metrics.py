@@ -103,6 +103,26 @@ def par_location_words(estimate: PointEstimate, true_concepts, distance_mean: fl
     return {"par": float(np.mean(scores)), "par_by_word": by_word, "chosen_words": chosen}
 
 
+def oracle_estimate(true_concepts, distance_mean: float = 1.0, distance_sd: float = 0.2) -> PointEstimate:
+    """The generating model as a :class:`PointEstimate` (one-hot phi on each true word, equal
+    weights): scoring it with :func:`par_location_words` gives the PAR ceiling of a test set, since
+    a test location drawn far into a neighbouring concept's sector is named by that concept even by
+    the true model."""
+    specs = [as_true_concept(c) for c in true_concepts]
+    vocab = tuple(dict.fromkeys(c.word for c in specs))
+    phi = np.zeros((len(specs), len(vocab)))
+    phi[np.arange(len(specs)), [vocab.index(c.word) for c in specs]] = 1.0
+    means = [c.distance_mean if c.distance_mean is not None else distance_mean for c in specs]
+    sds = [c.distance_sd if c.distance_sd is not None else distance_sd for c in specs]
+    k = len(specs)
+    return PointEstimate(
+        partition=np.zeros(0, int), reference=np.zeros(0, int), weights=np.full(k, 1.0 / k),
+        mu=float(np.mean(means)), lam=float(1.0 / np.mean(sds) ** 2),
+        nu=np.array([c.mean_angle for c in specs]), kappa=np.array([c.kappa for c in specs]),
+        phi=phi, psi=np.full(len(vocab), 1.0 / len(vocab)), vocab=vocab,
+    )
+
+
 def kappa_from_resultant(r_bar: float) -> float:
     """Approximate inverse of A1(kappa) = I1/I0 (Best & Fisher 1981 / Fisher 1993)."""
     r = float(np.clip(r_bar, 0.0, 1.0 - 1e-12))
@@ -158,4 +178,7 @@ def metrics_dict(estimate: PointEstimate, true_concept=None, true_reference=None
         par = par_location_words(estimate, true_concepts, distance_mean, distance_sd,
                                  n_test, seed)
         out["par"], out["par_by_word"] = par["par"], par["par_by_word"]
+        oracle = oracle_estimate(true_concepts, distance_mean, distance_sd)
+        out["par_oracle"] = par_location_words(oracle, true_concepts, distance_mean, distance_sd,
+                                               n_test, seed)["par"]
     return out

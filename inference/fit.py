@@ -1,0 +1,133 @@
+"""Concept learning (paper section 3.3.2): run :class:`ReSCAMGibbs` under ``numpyro.infer.MCMC``.
+
+:func:`fit` takes :class:`~rescam.scenes.arrays.SceneArrays` (and optionally L word lists [L, N, T]),
+runs vectorised chains, and returns NumPy samples; :func:`to_inference_data` turns them into ArviZ
+data; :func:`convergence` gives R-hat / ESS of the permutation-invariant quantities.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import arviz as az
+import jax
+import jax.numpy as jnp
+import numpy as np
+from numpyro.infer import MCMC
+
+from rescam.config import ConfigError, RescamConfig
+from rescam.jaxsetup import configure_jax
+from rescam.models.rescam import SITES, Hyper, rescam_model
+from rescam.scenes.arrays import SceneArrays
+
+from .kernel import ReSCAMGibbs
+
+__all__ = ["Fit", "fit", "check_data", "model_kwargs", "to_inference_data", "convergence", "draws"]
+
+STATS = ("log_joint", "n_occupied", "accept_prob")
+DIMS = {
+    "nu": ["concept"], "kappa": ["concept"], "phi": ["concept", "word"], "psi": ["word"],
+    "C": ["scene"], "pi": ["scene"], "z": ["scene"],
+}
+INVARIANT = ("mu", "lam", "log_joint", "n_occupied")  # diagnosable under label switching
+
+
+@dataclass(frozen=True)
+class Fit:
+    """Posterior draws: ``samples[site]`` is [chains, draws, (lists,) ...]; ``stats`` likewise."""
+
+    samples: dict
+    stats: dict
+    hyper: Hyper
+    n_lists: int | None  # None: one list without a list axis
+    seconds: float
+
+
+def check_data(arrays: SceneArrays, cfg: RescamConfig) -> None:
+    """Model-level checks the scene format cannot make: eq. (2) needs every non-reference distance
+    in [0, e], so a scene with two candidates beyond e has zero likelihood."""
+    arrays.validate()
+    e = cfg.model.distractor_max_distance
+    beyond = np.sum((arrays.distance > e) & arrays.cand_mask, axis=1)
+    bad = np.flatnonzero(beyond >= 2)
+    if bad.size:
+        n = int(bad[0])
+        raise ConfigError(
+            f"model.distractor_max_distance: {arrays.scene_ids[n]} has {int(beyond[n])} candidates "
+            f"farther than e={e} m, but eq. (2) allows at most one (the reference); raise e"
+        )
+
+
+def model_kwargs(arrays: SceneArrays, hyper: Hyper, words=None, word_mask=None) -> dict:
+    """Keyword arguments of :func:`rescam_model` (and so of the kernel) for these arrays."""
+    return dict(
+        x=jnp.asarray(arrays.x, jnp.float32),
+        w=jnp.asarray(arrays.words if words is None else words, jnp.int32),
+        cand_mask=jnp.asarray(arrays.cand_mask),
+        word_mask=jnp.asarray(arrays.word_mask if word_mask is None else word_mask),
+        hyper=hyper,
+    )
+
+
+def fit(arrays: SceneArrays, cfg: RescamConfig, *, words=None, word_mask=None, vocab_size=None,
+        seed: int | None = None) -> Fit:
+    """Learn concepts from ``arrays`` (TRUEWORDS) or from L word lists ``words`` [L, N, T]."""
+    configure_jax()
+    check_data(arrays, cfg)
+    inf = cfg.inference
+    hyper = Hyper(cfg, int(vocab_size or arrays.vocab_size))
+    kwargs = model_kwargs(arrays, hyper, words, word_mask)
+    mcmc = MCMC(
+        ReSCAMGibbs(rescam_model), num_warmup=inf.num_warmup, num_samples=inf.num_samples,
+        num_chains=inf.num_chains, chain_method="vectorized", progress_bar=False,
+    )
+    key = jax.random.PRNGKey(inf.seed if seed is None else seed)
+    start = time.perf_counter()
+    mcmc.run(key, extra_fields=STATS, **kwargs)
+    samples = jax.tree.map(np.asarray, mcmc.get_samples(group_by_chain=True))
+    stats = {k: np.asarray(v) for k, v in mcmc.get_extra_fields(group_by_chain=True).items()}
+    n_lists = kwargs["w"].shape[0] if kwargs["w"].ndim == 3 else None
+    return Fit(samples, stats, hyper, n_lists, time.perf_counter() - start)
+
+
+def draws(fit: Fit, list_index: int | None = None, chains: bool = False) -> tuple[dict, dict]:
+    """Samples and stats of one list; chains flattened into one draws axis unless ``chains``."""
+    pick = (lambda a: a[:, :, list_index]) if fit.n_lists is not None else (lambda a: a)  # noqa: E731
+    if fit.n_lists is not None and list_index is None:
+        raise ValueError("list_index: required when the fit has several word lists")
+    flat = (lambda a: a) if chains else (lambda a: a.reshape((-1,) + a.shape[2:]))  # noqa: E731
+    return ({k: flat(pick(v)) for k, v in fit.samples.items()},
+            {k: flat(pick(v)) for k, v in fit.stats.items()})
+
+
+def to_inference_data(fit: Fit, list_index: int | None = None, vocab=None) -> az.InferenceData:
+    """ArviZ InferenceData of one list: every site in ``posterior``, kernel stats in ``sample_stats``."""
+    samples, stats = draws(fit, list_index, chains=True)
+    coords = {"concept": np.arange(fit.hyper.s_max)}
+    if vocab is not None:
+        coords["word"] = list(vocab)
+    return az.from_dict(
+        posterior={k: samples[k] for k in SITES},
+        sample_stats={"log_joint": stats["log_joint"], "n_occupied": stats["n_occupied"],
+                      "kappa_accept_prob": stats["accept_prob"]},
+        coords=coords, dims=DIMS,
+    )
+
+
+def convergence(idata: az.InferenceData, threshold: float = 1.01) -> dict:
+    """Rank-normalised split R-hat and bulk / tail ESS of the permutation-invariant quantities
+    (mu, lam, log joint density, number of occupied concepts); labels (nu, kappa, C) switch, so
+    their raw R-hat is meaningless."""
+    ds = idata.posterior[["mu", "lam"]].assign(
+        log_joint=idata.sample_stats["log_joint"], n_occupied=idata.sample_stats["n_occupied"]
+    )
+    rhat, bulk, tail = az.rhat(ds), az.ess(ds, method="bulk"), az.ess(ds, method="tail")
+    out = {}
+    for name in INVARIANT:
+        r = float(rhat[name])
+        out[name] = {"rhat": r, "ess_bulk": float(bulk[name]), "ess_tail": float(tail[name]),
+                     "converged": bool(np.isfinite(r) and r < threshold)}
+    out["rhat_threshold"] = threshold
+    out["kappa_accept_prob"] = float(idata.sample_stats["kappa_accept_prob"].mean())
+    return out

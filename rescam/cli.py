@@ -1,0 +1,113 @@
+"""The ``rescam`` command line (typer). ``rescam --help`` lists the subcommands."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="ReSCAM: learn relative spatial concepts and their words from utterances.")
+
+# Errors a user can fix: printed as one line, exit code 2, nothing written.
+_USER_ERRORS: tuple[type[Exception], ...] = (ValueError, FileNotFoundError)
+
+
+def _fail(err: Exception) -> None:
+    typer.echo(f"error: {err}", err=True)
+    raise typer.Exit(2)
+
+
+@app.command()
+def simulate(
+    experiment: int = typer.Option(1, help="1: Experiment I (section 5.1); 2: Experiment II (section 6.1)."),
+    candidates: int = typer.Option(3, help="J, the number of candidate reference objects per scene."),
+    seed: int = typer.Option(0, help="Random seed; the same seed writes the same file."),
+    out: Path = typer.Option(..., help="Scene file to write (rescam-scenes/1 JSON)."),
+):
+    """Write a simulated data set (Tables 4-7, Fig. 7) in the rescam-scenes/1 format."""
+    from rescam.scenes import save_scenes, simulate_experiment1, simulate_experiment2
+
+    try:
+        if candidates < 1:
+            raise ValueError(f"--candidates: must be >= 1, got {candidates}")
+        if experiment not in (1, 2):
+            raise ValueError(f"--experiment: must be 1 or 2, got {experiment}")
+        scenes = (simulate_experiment1 if experiment == 1 else simulate_experiment2)(candidates, seed)
+    except _USER_ERRORS as err:
+        _fail(err)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    save_scenes(scenes, out)
+    typer.echo(f"wrote {len(scenes.scenes)} scenes with J={candidates} to {out}")
+
+
+@app.command()
+def learn(
+    data: Path = typer.Option(..., help="Scene file (rescam-scenes/1 JSON)."),
+    method: str = typer.Option("truewords", help="Method of Table 9 (available: truewords)."),
+    out: Path = typer.Option(..., help="Run directory to write (metrics.json, posterior.nc, ...)."),
+    config: Optional[Path] = typer.Option(None, help="TOML config (default: the paper's settings)."),
+    seed: Optional[int] = typer.Option(None, help="Random seed (default: inference.seed of the config)."),
+    chains: Optional[int] = typer.Option(None, help="Number of vectorised chains (default: config)."),
+):
+    """Learn concepts, words and reference objects; write metrics, posterior, diagnostics, figure."""
+    from rescam.config import load_config
+    from rescam.learn import learn as run_learn
+    from rescam.learn import write_run
+    from rescam.scenes import load_scenes
+
+    try:
+        overrides = {"inference.num_chains": chains} if chains is not None else {}
+        if seed is not None:
+            overrides["inference.seed"] = seed
+        cfg = load_config(config, overrides)
+        result = run_learn(load_scenes(data), cfg, method)
+    except _USER_ERRORS as err:
+        _fail(err)
+    paths = write_run(result, out, cfg)
+    _print_summary(result.metrics, paths)
+
+
+def _print_summary(m: dict, paths: dict) -> None:
+    rows = [("ARI", m.get("ari")), ("reference accuracy", m.get("reference_accuracy")),
+            ("PAR", m.get("par")), ("concepts", m["n_concepts"])]
+    for name, value in rows:
+        if value is not None:
+            typer.echo(f"{name:>20}: {value:.3f}" if isinstance(value, float) else f"{name:>20}: {value}")
+    angles = ", ".join(f"{w} {a:.0f} deg" for w, a in zip(m["location_words"], m["mean_angles_deg"]))
+    typer.echo(f"{'learned words':>20}: {angles}")
+    typer.echo(f"{'distance mean':>20}: {m['mu']:.3f} m")
+    typer.echo(f"{'seconds':>20}: {m['seconds']:.1f}")
+    typer.echo(f"{'figure':>20}: {paths['figure']}")
+    typer.echo(f"{'metrics':>20}: {paths['metrics']}")
+
+
+@app.command()
+def demo(
+    out: Path = typer.Option(Path("runs/demo"), help="Where the demo writes its data and run."),
+    candidates: int = typer.Option(3, help="J of the simulated Experiment I."),
+    seed: int = typer.Option(0, help="Seed of the data and the sampler."),
+):
+    """The main job on built-in data: simulate Experiment I and learn it with TRUEWORDS."""
+    out.mkdir(parents=True, exist_ok=True)
+    data = out / "experiment1.json"
+    simulate(experiment=1, candidates=candidates, seed=seed, out=data)
+    learn(data=data, method="truewords", out=out / "truewords", config=None, seed=seed, chains=None)
+
+
+@app.command(name="config")
+def show_config(
+    config: Optional[Path] = typer.Argument(None, help="A TOML config to validate (default: the paper's)."),
+):
+    """Print the full config (defaults filled in) after validating it."""
+    from rescam.config import config_to_toml, load_config
+
+    try:
+        typer.echo(config_to_toml(load_config(config)))
+    except _USER_ERRORS as err:
+        _fail(err)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    app()

@@ -1,0 +1,111 @@
+"""``rescam learn``: concept learning on a scene file and everything a run writes.
+
+For now the method is TRUEWORDS (Table 9: the word sequences are the transcripts); the iterative
+procedure of Algorithm 1 builds on :func:`learn_arrays` with lists from the lexicon.
+
+A run directory holds ``metrics.json``, ``posterior.nc`` (ArviZ InferenceData, NetCDF),
+``diagnostics.json`` (R-hat / ESS), ``config.toml`` (the config actually used) and
+``distributions.png`` (like Fig. 8). Nothing is written unless the whole run succeeded.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import arviz as az
+import numpy as np
+
+from rescam.config import RescamConfig, config_to_toml
+from rescam.evaluation.figures import plot_distributions
+from rescam.evaluation.metrics import TrueConcept, metrics_dict, true_concepts_from_truth
+from rescam.inference.estimate import PointEstimate, point_estimate
+from rescam.inference.fit import Fit, convergence, draws, fit, to_inference_data
+from rescam.scenes.arrays import SceneArrays
+from rescam.scenes.schema import SceneSet
+
+METHODS = ("truewords",)
+
+
+@dataclass(frozen=True)
+class LearnResult:
+    arrays: SceneArrays
+    fit: Fit
+    estimate: PointEstimate
+    metrics: dict
+    diagnostics: dict
+    idata: az.InferenceData
+    true_concepts: list[TrueConcept] | None
+
+
+def true_concepts(scene_set: SceneSet, arrays: SceneArrays) -> list[TrueConcept] | None:
+    """The generating concepts for PAR (section 5.2): the simulator's spec when the file records it,
+    else estimated from the truth labels; None without truth."""
+    spec = (scene_set.meta or {}).get("spec")
+    if spec and spec.get("concepts"):
+        return [
+            TrueConcept(c["word"], math.radians(c["mean_angle_deg"]), c["kappa"],
+                        spec.get("distance_mean"), spec.get("distance_sd"))
+            for c in spec["concepts"]
+        ]
+    if np.all(arrays.true_concept < 0) or np.all(arrays.true_reference < 0):
+        return None
+    if any(w is None for w in arrays.true_location_word):
+        return None
+    return true_concepts_from_truth(arrays.angle, arrays.distance, arrays.cand_mask, arrays.true_concept,
+                                    arrays.true_reference, arrays.true_location_word)
+
+
+def learn_arrays(arrays: SceneArrays, cfg: RescamConfig, truth: list[TrueConcept] | None,
+                 seed: int | None = None) -> LearnResult:
+    """Fit, point-estimate (Dahl partition, aligned labels), score and diagnose one word list."""
+    result = fit(arrays, cfg, seed=seed)
+    samples, _ = draws(result)
+    estimate = point_estimate(samples, arrays.vocab)
+    has_truth = bool(np.any(arrays.true_concept >= 0))
+    metrics = metrics_dict(
+        estimate,
+        true_concept=arrays.true_concept if has_truth else None,
+        true_reference=arrays.true_reference if np.any(arrays.true_reference >= 0) else None,
+        true_concepts=truth,
+        seed=cfg.inference.seed,
+    )
+    idata = to_inference_data(result, vocab=arrays.vocab)
+    diag = convergence(idata)
+    metrics.update(
+        method="truewords",
+        mu=float(estimate.mu),
+        sd_distance=float(1.0 / math.sqrt(estimate.lam)),
+        mean_angles_deg=[float(np.degrees(a) % 360) for a in estimate.nu],
+        kappa=[float(k) for k in estimate.kappa],
+        concept_sizes=[int(round(w * arrays.n_scenes)) for w in estimate.weights],
+        seconds=result.seconds,
+        n_scenes=arrays.n_scenes,
+        n_candidates=arrays.n_candidates,
+    )
+    return LearnResult(arrays, result, estimate, metrics, diag, idata, truth)
+
+
+def learn(scene_set: SceneSet, cfg: RescamConfig, method: str = "truewords",
+          seed: int | None = None) -> LearnResult:
+    if method not in METHODS:
+        raise ValueError(f"--method: {method!r} is not available yet (choose from {', '.join(METHODS)})")
+    arrays = scene_set.to_arrays()
+    return learn_arrays(arrays, cfg, true_concepts(scene_set, arrays), seed)
+
+
+def write_run(result: LearnResult, out: Path, cfg: RescamConfig) -> dict[str, Path]:
+    """Write every output of a finished run into ``out`` (created)."""
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {k: out / v for k, v in dict(
+        metrics="metrics.json", posterior="posterior.nc", diagnostics="diagnostics.json",
+        config="config.toml", figure="distributions.png").items()}
+    metrics = dict(result.metrics, figure=str(paths["figure"]), diagnostics=result.diagnostics)
+    paths["metrics"].write_text(json.dumps(metrics, indent=2) + "\n")
+    paths["diagnostics"].write_text(json.dumps(result.diagnostics, indent=2) + "\n")
+    paths["config"].write_text(config_to_toml(cfg))
+    result.idata.to_netcdf(str(paths["posterior"]), engine="h5netcdf")
+    plot_distributions(result.true_concepts, result.estimate, paths["figure"])
+    return paths

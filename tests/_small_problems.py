@@ -1,0 +1,255 @@
+"""Shared helpers for the statistical tests of the ReSCAM kernel (conditionals, exact CRP, SBC, NUTS).
+
+Nothing here is a test. Everything stochastic takes an explicit key / seed.
+
+* small configs and masks (:func:`small_config`, :func:`full_masks`),
+* the model's log joint at given sites (:func:`log_joint`), vmappable,
+* goodness-of-fit: :func:`chi2_gof` (multinomial counts vs exact probabilities, small cells pooled),
+* SBC (Talts et al. 2018): :func:`sbc_ranks` (rank with randomised ties), :func:`rank_uniformity`
+  (chi-square and KS of the ranks), :func:`sbc_report` (several statistics, Bonferroni),
+* :func:`truncated_crp_accept_prob` - the rejection step that turns ``ChineseRestaurantProcess.sample``
+  draws into exact draws of the truncated prior that ``ChineseRestaurantProcess.log_prob`` defines
+  (the sequential sampler renormalises when all slots are full, which is a different distribution;
+  see the report in ``test_crp_exact.py::test_partition_prior_sample_matches_log_prob``),
+* :func:`make_sbc_runner` - one compiled program that runs the kernel on R simulated data sets at once
+  (``jax.vmap`` over replications of ``kernel.init`` / ``kernel.sample``; one chain per replication).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+from numpyro.infer.util import log_density
+from scipy import stats
+
+from rescam.config import load_config
+from rescam.models.rescam import SITES, Hyper, rescam_model
+
+LATENTS = SITES  # mu, lam, nu, kappa, phi, psi, C, pi, z
+
+
+# ------------------------------------------------------------------------------------------------
+# problems
+# ------------------------------------------------------------------------------------------------
+def small_config(**overrides):
+    """The paper's defaults with dotted ``overrides`` (e.g. ``{"model.s_max": 6}``)."""
+    return load_config(overrides=dict(overrides))
+
+
+def full_masks(n: int, j: int, t: int):
+    return jnp.ones((n, j), bool), jnp.ones((n, t), bool)
+
+
+def model_kwargs(x, w, cand_mask, word_mask, hyper: Hyper) -> dict:
+    return dict(x=x, w=w, cand_mask=cand_mask, word_mask=word_mask, hyper=hyper)
+
+
+def log_joint(sites: dict, x, w, cand_mask, word_mask, hyper: Hyper):
+    """log p(x, w, sites) of ``rescam_model`` (numpyro.infer.util.log_density); vmappable."""
+    params = {k: sites[k] for k in LATENTS}
+    return log_density(rescam_model, (), model_kwargs(x, w, cand_mask, word_mask, hyper), params)[0]
+
+
+def enumerate_labellings(n: int, s: int) -> np.ndarray:
+    """All s**n labellings C in {0..s-1}^n, lexicographic (C[0] most significant) -> [s**n, n]."""
+    return np.array(list(itertools.product(range(s), repeat=n)), dtype=np.int32)
+
+
+def labelling_index(c: np.ndarray, s: int) -> np.ndarray:
+    """Index of each labelling (rows of ``c``) in :func:`enumerate_labellings` order."""
+    c = np.asarray(c)
+    n = c.shape[-1]
+    return (c * (s ** np.arange(n - 1, -1, -1))).sum(-1)
+
+
+# ------------------------------------------------------------------------------------------------
+# goodness of fit
+# ------------------------------------------------------------------------------------------------
+@dataclass
+class GofResult:
+    statistic: float
+    dof: int
+    pvalue: float
+    max_abs_z: float  # largest |observed - expected| / sqrt(expected) over the pooled cells
+
+
+def chi2_gof(counts, probs, min_expected: float = 5.0) -> GofResult:
+    """Pearson chi-square of multinomial ``counts`` against exact ``probs``.
+
+    Cells are sorted by expected count and the smallest are pooled into one cell until it reaches
+    ``min_expected`` (the usual validity condition of the chi-square approximation)."""
+    counts = np.asarray(counts, float)
+    probs = np.asarray(probs, float)
+    probs = probs / probs.sum()
+    n = counts.sum()
+    exp = n * probs
+    order = np.argsort(exp)
+    exp, counts = exp[order], counts[order]
+    cum = np.cumsum(exp)
+    k = int(np.searchsorted(cum, min_expected))  # cells 0..k pooled
+    k = min(k, len(exp) - 2)
+    if k > 0:
+        exp = np.concatenate([[exp[: k + 1].sum()], exp[k + 1 :]])
+        counts = np.concatenate([[counts[: k + 1].sum()], counts[k + 1 :]])
+    stat = float(np.sum((counts - exp) ** 2 / exp))
+    dof = len(exp) - 1
+    return GofResult(stat, dof, float(stats.chi2.sf(stat, dof)), float(np.max(np.abs(counts - exp) / np.sqrt(exp))))
+
+
+# ------------------------------------------------------------------------------------------------
+# SBC
+# ------------------------------------------------------------------------------------------------
+def sbc_ranks(true, draws, rng: np.random.Generator) -> np.ndarray:
+    """Rank of ``true`` [R] among ``draws`` [R, L]: #(draws < true) plus a uniform share of the ties.
+
+    Under a correct sampler (and draws exchangeable with the truth) the rank is uniform on {0..L}; the
+    random tie-break keeps that true for discrete statistics (Talts et al. 2018, section 4.1)."""
+    true = np.asarray(true, np.float64)[:, None]
+    draws = np.asarray(draws, np.float64)
+    less = np.sum(draws < true, axis=1)
+    ties = np.sum(draws == true, axis=1)
+    return less + rng.integers(0, ties + 1)
+
+
+@dataclass
+class UniformityResult:
+    name: str
+    hist: np.ndarray
+    chi2: float
+    pvalue: float  # chi-square of the binned ranks
+    ks_pvalue: float  # KS of (rank + U) / (L + 1) against U(0, 1) (exact uniform under the null)
+
+
+def rank_uniformity(ranks, num_draws: int, bins: int, rng: np.random.Generator, name: str = "") -> UniformityResult:
+    """Chi-square test that ranks in {0..num_draws} are uniform, with ``bins`` equal bins
+    (``(num_draws + 1) % bins == 0`` so every bin holds the same number of rank values), and a KS test
+    on the jittered ranks."""
+    ranks = np.asarray(ranks)
+    if (num_draws + 1) % bins:
+        raise ValueError("num_draws + 1 must be a multiple of bins")
+    hist = np.bincount(ranks * bins // (num_draws + 1), minlength=bins)
+    res = stats.chisquare(hist)
+    u = (ranks + rng.uniform(size=ranks.shape)) / (num_draws + 1)
+    ks = stats.kstest(u, "uniform").pvalue
+    return UniformityResult(name, hist, float(res.statistic), float(res.pvalue), float(ks))
+
+
+def sbc_report(true: dict, draws: dict, num_draws: int, bins: int, seed: int = 0) -> list[UniformityResult]:
+    rng = np.random.default_rng(seed)
+    return [rank_uniformity(sbc_ranks(true[k], draws[k], rng), num_draws, bins, rng, k) for k in true]
+
+
+def format_report(results: list[UniformityResult]) -> str:
+    return "\n".join(
+        f"  {r.name:>10}: chi2={r.chi2:7.2f} p={r.pvalue:.4f} ks_p={r.ks_pvalue:.4f} hist={r.hist.tolist()}"
+        for r in results
+    )
+
+
+# ------------------------------------------------------------------------------------------------
+# prior simulation with the exact truncated CRP
+# ------------------------------------------------------------------------------------------------
+def truncated_crp_accept_prob(c: np.ndarray, alpha: float, num_slots: int) -> np.ndarray:
+    """Acceptance probability that turns a draw of ``ChineseRestaurantProcess.sample`` into an exact draw
+    of the labelled, truncated CRP p(C) oc EPPF(C) / (S)_K 1[K <= S] (its ``log_prob``).
+
+    The sequential sampler seats item i (i items already seated) at slot s with n_s / (i + alpha), or at
+    an empty slot with alpha / (#empty (i + alpha)) - unless every slot is occupied, where it renormalises
+    to n_s / i. The target is the product of the untruncated weights, so
+    target / sampler = prod over the 'all full' steps of i / (i + alpha) <= 1: accept with that."""
+    c = np.asarray(c)
+    out = np.ones(c.shape[0])
+    for r in range(c.shape[0]):
+        seen: set = set()
+        for i, label in enumerate(c[r]):
+            if len(seen) == num_slots:
+                out[r] *= i / (i + alpha)
+            seen.add(int(label))
+    return out
+
+
+def simulate_prior(key, hyper: Hyper, cand_mask, word_mask, num: int, *, exact_crp: bool = True):
+    """``num`` draws of all sites and data (x, w) from ``rescam_model``'s prior via
+    ``numpyro.infer.Predictive`` (jitted so the persistent cache keeps it). With ``exact_crp`` and the
+    ``crp`` family, draws are thinned by :func:`truncated_crp_accept_prob` (more are drawn first)."""
+    from numpyro.infer import Predictive
+
+    pr = hyper.cfg.priors.partition
+    use_rejection = exact_crp and pr.family == "crp"
+    num_draw = int(math.ceil(num * 1.5)) + 20 if use_rejection else num
+    k_sim, k_acc = jax.random.split(key)
+
+    @jax.jit
+    def sim(k):
+        return Predictive(rescam_model, num_samples=num_draw)(k, cand_mask=cand_mask, word_mask=word_mask, hyper=hyper)
+
+    draws = {k: np.asarray(v) for k, v in sim(k_sim).items()}
+    if not use_rejection:
+        return draws
+    p = truncated_crp_accept_prob(draws["C"], pr.alpha, hyper.s_max)
+    u = np.asarray(jax.random.uniform(k_acc, (num_draw,)))
+    keep = np.flatnonzero(u < p)
+    if keep.size < num:
+        raise RuntimeError(f"only {keep.size} of {num_draw} prior draws accepted")
+    keep = keep[:num]
+    return {k: v[keep] for k, v in draws.items()}
+
+
+# ------------------------------------------------------------------------------------------------
+# SBC statistics (label-invariant functions of the state and the data)
+# ------------------------------------------------------------------------------------------------
+def sbc_statistics(sites: dict, log_joint_value, w, s_max: int) -> dict:
+    """Statistics of one state (jnp, one replication): invariant under relabelling the concepts.
+
+    mu, lam; nu, kappa, phi[., w_00] of the concept of scene 0; psi[0]; whether scenes 0 and 1 share a
+    concept; the number of occupied concepts; the log joint."""
+    c = sites["C"]
+    c0 = c[0]
+    return dict(
+        mu=sites["mu"],
+        lam=sites["lam"],
+        nu_c0=sites["nu"][c0],
+        kappa_c0=sites["kappa"][c0],
+        phi_c0_w00=sites["phi"][c0, w[0, 0]],
+        psi_0=sites["psi"][0],
+        same_01=(c[0] == c[1]).astype(jnp.float32),
+        n_occupied=jnp.sum(jnp.zeros(s_max, jnp.int32).at[c].add(1) > 0).astype(jnp.float32),
+        log_joint=log_joint_value,
+    )
+
+
+def true_statistics(prior: dict, hyper: Hyper, cand_mask, word_mask) -> dict:
+    lj = jax.jit(jax.vmap(lambda s, x, w: log_joint(s, x, w, cand_mask, word_mask, hyper)))(
+        {k: prior[k] for k in LATENTS}, prior["x"], prior["w"]
+    )
+    one = lambda s, l, w: sbc_statistics(s, l, w, hyper.s_max)  # noqa: E731
+    out = jax.vmap(one)({k: jnp.asarray(prior[k]) for k in LATENTS}, lj, jnp.asarray(prior["w"]))
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
+def make_sbc_runner(kernel, hyper: Hyper, cand_mask, word_mask, num_warmup: int, num_draws: int, thin: int):
+    """A jitted f(keys [R], x [R, N, J, 2], w [R, N, T]) -> dict of [R, num_draws] statistics: per
+    replication one chain of ``kernel`` (init, ``num_warmup`` sweeps with step adaptation, then
+    ``num_draws`` draws kept every ``thin`` sweeps); also returns the kappa acceptance rate [R, L]."""
+
+    def run_one(key, x, w):
+        kw = model_kwargs(x, w, cand_mask, word_mask, hyper)
+        state = kernel.init(key, num_warmup, None, (), kw)
+        state = lax.fori_loop(0, num_warmup, lambda i, s: kernel.sample(s, (), kw), state)
+
+        def draw(state, _):
+            state = lax.fori_loop(0, thin, lambda i, s: kernel.sample(s, (), kw), state)
+            out = sbc_statistics(state.sites, state.log_joint, w, hyper.s_max)
+            out["accept_prob"] = state.accept_prob
+            return state, out
+
+        _, out = lax.scan(draw, state, None, length=num_draws)
+        return out
+
+    return jax.jit(jax.vmap(run_one))

@@ -1,0 +1,61 @@
+"""Config: the shipped files load, the defaults are the paper's, round trip, prior swaps change the fit."""
+
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+from rescam.config import ConfigError, config_to_toml, load_config
+from rescam.inference.fit import fit
+from rescam.scenes import simulate_experiment1
+
+CONFIGS = Path(__file__).parent.parent / "configs"
+
+
+def test_default_file_is_the_builtin_default():
+    assert load_config(CONFIGS / "default.toml") == load_config()
+
+
+@pytest.mark.parametrize("path", sorted(CONFIGS.glob("*.toml")), ids=lambda p: p.name)
+def test_every_shipped_config_loads_and_round_trips(path, tmp_path):
+    cfg = load_config(path)
+    out = tmp_path / "again.toml"
+    out.write_text(config_to_toml(cfg))
+    assert load_config(out) == cfg
+
+
+def test_paper_hyperparameters():
+    p = load_config().priors
+    assert (p.distance.mu0, p.distance.lambda0, p.distance.a0, p.distance.b0) == (0.0, 1.0, 1.0, 1.0)
+    assert (p.nu.loc, p.nu.concentration, p.kappa.loc, p.kappa.scale) == (0.0, 1.0, 3.0, 0.3)
+    assert (p.partition.alpha, p.words.beta_R, p.words.beta_psi) == (1.0, 0.1, 0.1)
+    inf = load_config().inference
+    assert (inf.num_warmup, inf.num_samples) == (50, 100)
+
+
+def test_errors_name_the_key(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[priors.kappa]\nfamily = 'gamma'\nrate = -1.0\n")
+    with pytest.raises(ConfigError, match=r"priors\.kappa\.rate"):
+        load_config(bad)
+    bad.write_text("[inference\n")
+    with pytest.raises(ConfigError, match="invalid TOML"):
+        load_config(bad)
+
+
+def test_swapping_kappa_prior_family_changes_the_fit_without_code():
+    """A tight Gamma prior at kappa ~ 200 (mean 200, sd 20) against the default log-normal (~21):
+    the data's kappa is 14, so the posterior of kappa must move by an order of magnitude."""
+    arrays = simulate_experiment1(3, seed=11).to_arrays()
+    short = {"inference.num_warmup": 30, "inference.num_samples": 30, "inference.num_chains": 2}
+    base = fit(arrays, load_config(overrides=short))
+    tight = fit(arrays, load_config(overrides=dict(short, **{
+        "priors.kappa": {"family": "gamma", "concentration": 100.0, "rate": 0.5}})))
+
+    def occupied_kappa(f):
+        c, k = f.samples["C"][:, -10:], f.samples["kappa"][:, -10:]
+        used = np.take_along_axis(k, c, axis=-1)
+        return float(np.median(used))
+
+    assert occupied_kappa(base) < 40 < 120 < occupied_kappa(tight)
