@@ -76,7 +76,7 @@ FULL = Settings(
 QUICK = Settings(
     quick=True, js=(3,), n_lists=2, n_chains=2, table8=(50, 100), long=None,
     cmp_js=(3,), custom_cmp=None, hmcgibbs=(1, 20, 20), dhmcgibbs=(1, 5, 5),
-    scale_ns=(76, 152), scale_js=(3,), scale_sweeps=(50, 25), scale_lists=(1,), repeats=2,
+    scale_ns=(76,), scale_js=(3,), scale_sweeps=(50,), scale_lists=(1,), repeats=2,
 )
 
 
@@ -105,6 +105,9 @@ from rescam.jaxsetup import configure_jax  # noqa: E402
 CACHE_DIR = configure_jax()
 
 import arviz as az  # noqa: E402
+import logging  # noqa: E402
+
+logging.getLogger("arviz").setLevel(logging.ERROR)  # one-chain shape warnings in --quick
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
@@ -214,14 +217,15 @@ def model_kwargs(a, w, hyper=None):
 class Diag:
     ess: list[float]  # bulk ESS over chains, one per word list
     rhat: list[float]
+    chain_ess: list[float]  # per word list: sum over chains of each chain's own bulk ESS
 
     @property
     def total(self) -> float:
         return float(np.sum(self.ess))
 
     @property
-    def min(self) -> float:
-        return float(np.min(self.ess))
+    def within(self) -> float:
+        return float(np.sum(self.chain_ess))
 
     @property
     def rhat_max(self) -> float:
@@ -229,13 +233,25 @@ class Diag:
 
 
 def diagnose(x) -> Diag:
-    """x [chains, draws] or [chains, draws, L]: bulk ESS and rank R-hat over the chains, per list."""
+    """x [chains, draws] or [chains, draws, L]: bulk ESS and rank R-hat over the chains, per list;
+    and the sum of single-chain ESS (local mixing only: blind to chains stuck in different modes)."""
     x = np.asarray(x, np.float64)
     if x.ndim == 2:
         x = x[..., None]
-    ess = [float(az.ess(x[..., l], method="bulk")) for l in range(x.shape[-1])]
-    rhat = [float(az.rhat(x[..., l])) if x.shape[0] > 1 else float("nan") for l in range(x.shape[-1])]
-    return Diag(ess, rhat)
+    lists = range(x.shape[-1])
+    ess = [float(az.ess(x[..., l], method="bulk")) for l in lists]
+    rhat = [float(az.rhat(x[..., l])) if x.shape[0] > 1 else float("nan") for l in lists]
+    chain_ess = [sum(float(az.ess(x[c:c + 1, :, l], method="bulk")) for c in range(x.shape[0])) for l in lists]
+    return Diag(ess, rhat, chain_ess)
+
+
+def reference_accuracy(pi, true_reference) -> str:
+    """pi [chains, draws, (L,) N]: fraction of scenes whose sampled reference is the true one, per
+    chain (and list) over the second half of the draws -> 'min-max' over chains (and lists)."""
+    pi = np.asarray(pi)
+    half = pi[:, pi.shape[1] // 2:]
+    acc = (half == np.asarray(true_reference)).mean(axis=-1).mean(axis=1)  # [chains, (L)]
+    return f"{acc.min():.2f}–{acc.max():.2f}"
 
 
 def flag_ess(e: float) -> str:
@@ -431,7 +447,8 @@ def part1(results: dict) -> str:
             sweeps = wu_ + ns_
             dm, dl = diagnose(samp["mu"]), diagnose(samp["lam"])
             results.setdefault("part1", {})[(j, name)] = dict(
-                exec=t_exec, compile=first.compile, mu=dm, lam=dl, warmup=wu_, samples=ns_)
+                exec=t_exec, compile=first.compile, mu=dm, lam=dl, warmup=wu_, samples=ns_,
+                acc=reference_accuracy(samp["pi"], a.true_reference))
             rows.append([
                 j, f"{name} {wu_}/{ns_}", f1(first.compile), f1(first.wall),
                 f1(second.wall) if second else "–", f2(t_exec),
@@ -439,12 +456,12 @@ def part1(results: dict) -> str:
                 f"{flag_ess(dm.total)} ({dm.total / L:.0f})", f"{flag_ess(dl.total)} ({dl.total / L:.0f})",
                 fnum(dm.total / t_exec), fnum(dl.total / t_exec),
                 fms(t_exec / dm.total), fms(t_exec / dl.total),
-                flag_rhat(dm.rhat_max), flag_rhat(dl.rhat_max),
+                flag_rhat(dm.rhat_max), flag_rhat(dl.rhat_max), reference_accuracy(samp["pi"], a.true_reference),
             ])
     head = ["J", "run (warmup/samples)", "compile cold [s]", "1st run wall [s]", "warm run wall [s]",
             "exec [s]", "ms/sweep per call", "µs/sweep per list-chain",
             f"ESS mu Σ{L} lists (mean)", f"ESS lam Σ{L} lists (mean)", "ESS/s mu", "ESS/s lam",
-            "ms/ESS mu", "ms/ESS lam", "R-hat mu (max)", "R-hat lam (max)"]
+            "ms/ESS mu", "ms/ESS lam", "R-hat mu (max)", "R-hat lam (max)", "ref. accuracy per list-chain"]
     txt = (f"## 1. Custom kernel, N=76, S_max=10, {L} word lists x {C} chains vectorised in one call\n\n"
            + table(head, rows))
     return txt
@@ -461,20 +478,22 @@ def part2(results: dict) -> str:
             log(f"part 2: J={j} custom kernel, 1 list x {C} chains ({cw}/{cs})")
             s, t = run_custom(a, a.words, C, cw, cs, key=11)
             entries["custom, 1 list"] = (f"{C} vectorized", C, cw, cs, t.compile, t.exec,
-                                         diagnose(s["mu"]), diagnose(s["lam"]))
+                                         diagnose(s["mu"]), diagnose(s["lam"]),
+                                         reference_accuracy(s["pi"], a.true_reference))
         for run in ("long", "Table 8"):  # part 1's L-list run on the same scenes (list 0 = true words)
             p1 = results.get("part1", {}).get((j, run))
             if p1 is not None:
                 entries[f"custom, {L} lists (part 1 {run}), per list"] = (
                     f"{L}x{C} vectorized", L * C, p1["warmup"], p1["samples"], p1["compile"], p1["exec"],
-                    p1["mu"], p1["lam"])
+                    p1["mu"], p1["lam"], p1["acc"])
                 break
         for kind, (ch, wu, ns) in (("HMCGibbs", SET.hmcgibbs), ("DiscreteHMCGibbs", SET.dhmcgibbs)):
             log(f"part 2: J={j} {kind} ({ch} chains sequential, {wu}/{ns})")
             try:
                 s, t = run_builtin(kind, a, ch, wu, ns, key=12)
                 entries[kind] = (f"{ch} sequential", ch, wu, ns, t.compile, t.exec,
-                                 diagnose(s["mu"]), diagnose(s["lam"]))
+                                 diagnose(s["mu"]), diagnose(s["lam"]),
+                                 reference_accuracy(s["pi"], a.true_reference))
             except Exception as err:  # report it, keep the rest of the run
                 log(f"part 2: {kind} failed: {type(err).__name__}: {err}")
                 entries[kind] = err
@@ -482,36 +501,43 @@ def part2(results: dict) -> str:
         for name, e in entries.items():
             if isinstance(e, Exception):
                 rows.append([j, name, "–", "–", "–", "–", f"failed: {type(e).__name__}: {str(e)[:100]}"]
-                            + ["–"] * 7)
+                            + ["–"] * 9)
                 continue
-            method, n_ch, wu, ns, comp, ex, dm, dl = e
-            per_ess[name] = (ex / dm.total, ex / dl.total, dm, dl)
+            method, n_ch, wu, ns, comp, ex, dm, dl, acc = e
+            per_ess[name] = (ex / dm.total, ex / dl.total, dm, dl, ex / dm.within, ex / dl.within)
             rows.append([
                 j, name, method, f"{wu}/{ns}", f1(comp), f2(ex), fms(ex / ((wu + ns) * n_ch)),
                 f"{flag_ess(dm.total)} / {flag_ess(dl.total)}",
                 f"{dm.total / ex:,.1f}", f"{dl.total / ex:,.1f}",
                 fms(ex / dm.total), fms(ex / dl.total), flag_rhat(dm.rhat_max), flag_rhat(dl.rhat_max),
+                f"{dm.within:.0f} / {dl.within:.0f}", f"{fms(ex / dm.within)} / {fms(ex / dl.within)}", acc,
             ])
         results.setdefault("part2", {})[j] = per_ess
         for cname in [k for k in per_ess if k.startswith("custom")]:
-            cm, cl, _, _ = per_ess[cname]
+            cm, cl, cdm, cdl, cwm, cwl = per_ess[cname]
             for other in ("DiscreteHMCGibbs", "HMCGibbs"):
                 if other not in per_ess:
                     continue
-                om, ol, odm, odl = per_ess[other]
+                om, ol, odm, odl, owm, owl = per_ess[other]
                 goal = 1000 if other == "DiscreteHMCGibbs" else 30
                 note = []
                 if min(odm.total, odl.total) < ESS_RELIABLE:
                     note.append(f"{other} ESS < {ESS_RELIABLE:.0f}: unreliable †")
                 if max(odm.rhat_max, odl.rhat_max) > RHAT_OK:
                     note.append(f"{other} R-hat > {RHAT_OK} ‡")
+                if max(cdm.rhat_max, cdl.rhat_max) > RHAT_OK:
+                    note.append(f"custom R-hat > {RHAT_OK} ‡ (chains in different modes)")
+                if min(cdm.total, cdl.total) < ESS_RELIABLE:
+                    note.append(f"custom ESS < {ESS_RELIABLE:.0f} †")
                 ok = "yes" if min(om / cm, ol / cl) >= goal else "no"
                 ratio_rows.append([j, cname, other, f"{om / cm:,.0f}x", f"{ol / cl:,.0f}x", f">= {goal}x",
-                                   ok, "; ".join(note) or "–"])
+                                   ok, f"{owm / cwm:,.0f}x / {owl / cwl:,.0f}x", "; ".join(note) or "–"])
     head = ["J", "sampler", "chains", "warmup/samples", "compile [s]", "exec [s]",
             "ms/iteration of one chain", "ESS mu / lam", "ESS/s mu", "ESS/s lam", "ms/ESS mu", "ms/ESS lam",
-            "R-hat mu", "R-hat lam"]
-    rhead = ["J", "custom", "vs", "speed-up per ESS, mu", "speed-up per ESS, lam", "goal", "met", "notes"]
+            "R-hat mu", "R-hat lam", "Σ per-chain ESS mu / lam", "ms/per-chain ESS mu / lam",
+            "ref. accuracy per chain"]
+    rhead = ["J", "custom", "vs", "speed-up per ESS, mu", "speed-up per ESS, lam", "goal", "met",
+             "speed-up per per-chain ESS, mu / lam", "notes"]
     return ("## 2. Custom kernel vs NumPyro composite kernels (same scenes)\n\n"
             + table(head, rows) + "\n\n### Ratios: ms per effective sample of the other sampler / of custom\n\n"
             + table(rhead, ratio_rows))

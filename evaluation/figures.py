@@ -60,24 +60,29 @@ def plot_distributions(true_specs, estimate: PointEstimate, path, seed: int = 0,
     True specs use their own distance mean/sd when given, else ``distance_mean``/``distance_sd``.
     """
     rng = np.random.default_rng(seed)
-    cmap = plt.get_cmap("tab10")
+    color = _word_colors([as_true_concept(t).word for t in true_specs or []] + list(estimate.location_words))
     panels = 2 if true_specs else 1
     fig, axes = plt.subplots(1, panels, figsize=(5.2 * panels, 5.2), squeeze=False)
     est_sd = 1.0 / np.sqrt(estimate.lam)
     lim = 1.8 * max(estimate.mu + 2 * est_sd, distance_mean + 2 * distance_sd)
     if true_specs:
-        for i, spec in enumerate(map(as_true_concept, true_specs)):
+        for spec in map(as_true_concept, true_specs):
             m = spec.distance_mean if spec.distance_mean is not None else distance_mean
             sd = spec.distance_sd if spec.distance_sd is not None else distance_sd
-            _cloud(axes[0, 0], m, sd, spec.mean_angle, spec.kappa, spec.word, cmap(i % 10), rng)
+            _cloud(axes[0, 0], m, sd, spec.mean_angle, spec.kappa, spec.word, color[spec.word], rng)
         _frame(axes[0, 0], "(A) correct distributions", lim)
     ax = axes[0, -1]
     for s, word in enumerate(estimate.location_words):
-        _cloud(ax, estimate.mu, est_sd, estimate.nu[s], estimate.kappa[s], word,
-               cmap(s % 10), rng)
+        _cloud(ax, estimate.mu, est_sd, estimate.nu[s], estimate.kappa[s], word, color[word], rng)
     _frame(ax, f"({'B' if true_specs else 'A'}) estimated distributions "
                f"(S={len(estimate.weights)})", lim)
     return _save(fig, path)
+
+
+def _word_colors(words) -> dict:
+    """One colour per word, the same in both panels (a learned word keeps its true word's colour)."""
+    cmap = plt.get_cmap("tab10")
+    return {w: cmap(i % 10) for i, w in enumerate(dict.fromkeys(words))}
 
 
 def plot_data(distance, angle, cand_mask, true_concept, true_reference, path,

@@ -29,21 +29,21 @@ def angle_errors(metrics: dict, spec_concepts) -> list[float]:
 
 def run(name: str, make, seeds, cfg) -> None:
     print(f"\n### {name}\n")
-    print("| seed | ARI | ref. acc. | PAR | concepts | max angle err [deg] | mu | seconds |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| seed | ARI | ref. acc. | PAR | PAR of the true model | concepts | max angle err [deg] | mu | seconds |")
+    print("|---|---|---|---|---|---|---|---|---|")
     rows = []
     for seed in seeds:
         scenes = make(seed)
         res = learn(scenes, cfg, seed=seed)
         m = res.metrics
         err = max(angle_errors(m, scenes.meta["spec"]["concepts"]))
-        rows.append((m["ari"], m["reference_accuracy"], m["par"], m["n_concepts"], err, m["mu"]))
-        print(f"| {seed} | {m['ari']:.3f} | {m['reference_accuracy']:.3f} | {m['par']:.3f} | "
+        rows.append((m["ari"], m["reference_accuracy"], m["par"] - m["par_oracle"], m["n_concepts"], err, m["mu"]))
+        print(f"| {seed} | {m['ari']:.3f} | {m['reference_accuracy']:.3f} | {m['par']:.3f} | {m['par_oracle']:.3f} | "
               f"{m['n_concepts']} | {err:.1f} | {m['mu']:.3f} | {m['seconds']:.1f} |", flush=True)
-    ari, ref, par, k, err, mu = zip(*rows)
+    ari, ref, par_gap, k, err, mu = zip(*rows)
     true_k = len(scenes.meta["spec"]["concepts"])
     print(f"\nmean ARI {statistics.mean(ari):.3f}, mean reference accuracy {statistics.mean(ref):.3f}, "
-          f"mean PAR {statistics.mean(par):.3f} (min {min(par):.3f}), {sum(x == true_k for x in k)}/{len(k)} "
+          f"PAR minus the true model's PAR: min {min(par_gap):+.3f}, max {max(par_gap):+.3f}; {sum(x == true_k for x in k)}/{len(k)} "
           f"runs with {true_k} concepts, max angle error {np.nanmax(err):.1f} deg, "
           f"max |mu - 1.0| {max(abs(m - 1.0) for m in mu):.3f} m")
 

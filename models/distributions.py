@@ -63,16 +63,37 @@ class _PartitionPrior(Distribution):
         """log prior weight of seating one more item at each slot given the others' ``counts``."""
         raise NotImplementedError
 
+    def truncation_log_accept(self, counts):
+        """log probability that the untruncated prior would not have asked for a slot that the full
+        ``counts`` cannot give (0 unless truncation applies)."""
+        return jnp.zeros(())
+
     def sample(self, key, sample_shape=()):
-        def one(key):
-            us = jax.random.uniform(key, (self.num_items,))
+        """Exact draws of ``log_prob``: sequential seating, rejected (and redrawn) when the untruncated
+        prior would have opened more tables than there are slots."""
 
-            def body(counts, u):
+        def attempt(key):
+            def body(carry, u):
+                counts, log_acc = carry
                 c = inverse_cdf_categorical(u, self.seat_log_weights(counts))
-                return counts.at[c].add(1), c
+                return (counts.at[c].add(1), log_acc + self.truncation_log_accept(counts)), c
 
-            _, labels = lax.scan(body, jnp.zeros(self.num_slots, jnp.int32), us)
-            return labels
+            init = (jnp.zeros(self.num_slots, jnp.int32), jnp.zeros(()))
+            (_, log_acc), labels = lax.scan(body, init, jax.random.uniform(key, (self.num_items,)))
+            return labels, log_acc
+
+        def one(key):
+            def cond(state):
+                return ~state[2]
+
+            def step(state):
+                key, _, _ = state
+                key, k_try, k_acc = jax.random.split(key, 3)
+                labels, log_acc = attempt(k_try)
+                return key, labels, jnp.log(jax.random.uniform(k_acc)) < log_acc
+
+            init = (key, jnp.zeros(self.num_items, jnp.int32), jnp.array(False))
+            return lax.while_loop(cond, step, init)[1]
 
         n = math.prod(sample_shape)
         keys = jax.random.split(key, max(n, 1))
@@ -102,6 +123,12 @@ class ChineseRestaurantProcess(_PartitionPrior):
         occupied = counts > 0
         n_empty = jnp.maximum(self.num_slots - jnp.sum(occupied), 1)
         return jnp.where(occupied, jnp.log(jnp.maximum(counts, 1)), jnp.log(self.alpha) - jnp.log(n_empty))
+
+    def truncation_log_accept(self, counts):
+        # all slots full: the untruncated CRP would open a new table with probability alpha / (i + alpha)
+        i = jnp.sum(counts)
+        full = jnp.all(counts > 0)
+        return jnp.where(full, jnp.log(i) - jnp.log(i + self.alpha), 0.0)
 
     def log_prob(self, value):
         counts = self.counts(value)

@@ -7,10 +7,6 @@ Nothing here is a test. Everything stochastic takes an explicit key / seed.
 * goodness-of-fit: :func:`chi2_gof` (multinomial counts vs exact probabilities, small cells pooled),
 * SBC (Talts et al. 2018): :func:`sbc_ranks` (rank with randomised ties), :func:`rank_uniformity`
   (chi-square and KS of the ranks), :func:`sbc_report` (several statistics, Bonferroni),
-* :func:`truncated_crp_accept_prob` - the rejection step that turns ``ChineseRestaurantProcess.sample``
-  draws into exact draws of the truncated prior that ``ChineseRestaurantProcess.log_prob`` defines
-  (the sequential sampler renormalises when all slots are full, which is a different distribution;
-  see the report in ``test_crp_exact.py::test_partition_prior_sample_matches_log_prob``),
 * :func:`make_sbc_runner` - one compiled program that runs the kernel on R simulated data sets at once
   (``jax.vmap`` over replications of ``kernel.init`` / ``kernel.sample``; one chain per replication).
 """
@@ -153,52 +149,19 @@ def format_report(results: list[UniformityResult]) -> str:
 
 
 # ------------------------------------------------------------------------------------------------
-# prior simulation with the exact truncated CRP
+# prior simulation
 # ------------------------------------------------------------------------------------------------
-def truncated_crp_accept_prob(c: np.ndarray, alpha: float, num_slots: int) -> np.ndarray:
-    """Acceptance probability that turns a draw of ``ChineseRestaurantProcess.sample`` into an exact draw
-    of the labelled, truncated CRP p(C) oc EPPF(C) / (S)_K 1[K <= S] (its ``log_prob``).
-
-    The sequential sampler seats item i (i items already seated) at slot s with n_s / (i + alpha), or at
-    an empty slot with alpha / (#empty (i + alpha)) - unless every slot is occupied, where it renormalises
-    to n_s / i. The target is the product of the untruncated weights, so
-    target / sampler = prod over the 'all full' steps of i / (i + alpha) <= 1: accept with that."""
-    c = np.asarray(c)
-    out = np.ones(c.shape[0])
-    for r in range(c.shape[0]):
-        seen: set = set()
-        for i, label in enumerate(c[r]):
-            if len(seen) == num_slots:
-                out[r] *= i / (i + alpha)
-            seen.add(int(label))
-    return out
-
-
-def simulate_prior(key, hyper: Hyper, cand_mask, word_mask, num: int, *, exact_crp: bool = True):
+def simulate_prior(key, hyper: Hyper, cand_mask, word_mask, num: int):
     """``num`` draws of all sites and data (x, w) from ``rescam_model``'s prior via
-    ``numpyro.infer.Predictive`` (jitted so the persistent cache keeps it). With ``exact_crp`` and the
-    ``crp`` family, draws are thinned by :func:`truncated_crp_accept_prob` (more are drawn first)."""
+    ``numpyro.infer.Predictive`` (jitted so the persistent cache keeps it). The truncated CRP's
+    ``sample`` is exact (rejection inside it), see test_crp_exact.py."""
     from numpyro.infer import Predictive
-
-    pr = hyper.cfg.priors.partition
-    use_rejection = exact_crp and pr.family == "crp"
-    num_draw = int(math.ceil(num * 1.5)) + 20 if use_rejection else num
-    k_sim, k_acc = jax.random.split(key)
 
     @jax.jit
     def sim(k):
-        return Predictive(rescam_model, num_samples=num_draw)(k, cand_mask=cand_mask, word_mask=word_mask, hyper=hyper)
+        return Predictive(rescam_model, num_samples=num)(k, cand_mask=cand_mask, word_mask=word_mask, hyper=hyper)
 
-    draws = {k: np.asarray(v) for k, v in sim(k_sim).items()}
-    if not use_rejection:
-        return draws
-    p = truncated_crp_accept_prob(draws["C"], pr.alpha, hyper.s_max)
-    u = np.asarray(jax.random.uniform(k_acc, (num_draw,)))
-    keep = np.flatnonzero(u < p)
-    if keep.size < num:
-        raise RuntimeError(f"only {keep.size} of {num_draw} prior draws accepted")
-    keep = keep[:num]
-    return {k: v[keep] for k, v in draws.items()}
+    return {k: np.asarray(v) for k, v in sim(key).items()}
 
 
 # ------------------------------------------------------------------------------------------------

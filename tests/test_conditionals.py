@@ -221,6 +221,7 @@ def test_crp_gibbs_first_draw_frequencies(problem, family):
     draw = jax.jit(jax.vmap(lambda k: cond.crp_gibbs(k, jnp.asarray(base["C"]), jnp.asarray(marginal), prior)))
     c0 = np.asarray(draw(keys))[:, 0]
     res = chi2_gof(np.bincount(c0, minlength=S), probs[0])
+    print(f"  crp_gibbs C_0 ({family}): chi2={res.statistic:.2f} dof={res.dof} p={res.pvalue:.3f}")
     assert res.pvalue > CHI2_LEVEL, res
 
 
@@ -241,6 +242,7 @@ def test_reference_and_word_draw_frequencies(problem):
             assert np.all(counts[p == 0] == 0)
             if np.sum(p > 0) > 1:
                 res = chi2_gof(counts[p > 0], p[p > 0])
+                print(f"  scene {n} {'pi' if size == J and table is ref else 'z'}: p={res.pvalue:.3f}")
                 assert res.pvalue > CHI2_LEVEL, (n, res)
 
 
@@ -251,6 +253,7 @@ def assert_mean(draws, expected, what):
     draws = np.asarray(draws, np.float64)
     mcse = draws.std(ddof=1) / math.sqrt(draws.size)
     z = (draws.mean() - expected) / mcse
+    print(f"  {what}: mean z={z:+.2f}")
     assert abs(z) < Z_TOL, f"{what}: mean {draws.mean():.5g} vs {expected:.5g}, z={z:.2f}"
     return z
 
@@ -260,6 +263,7 @@ def assert_var(draws, expected, what):
     dev2 = (draws - draws.mean()) ** 2
     mcse = dev2.std(ddof=1) / math.sqrt(draws.size)
     z = (dev2.mean() - expected) / mcse
+    print(f"  {what}: var z={z:+.2f}")
     assert abs(z) < Z_TOL, f"{what}: var {dev2.mean():.5g} vs {expected:.5g}, z={z:.2f}"
     return z
 

@@ -48,7 +48,6 @@ from _small_problems import (  # noqa: E402
     labelling_index,
     log_joint,
     small_config,
-    truncated_crp_accept_prob,
 )
 
 N, S, J, T, V = 4, 3, 2, 2, 3
@@ -201,23 +200,9 @@ def test_dirichlet_partition_sample_matches_log_prob():
     assert res.pvalue > LEVEL, res
 
 
-def test_crp_sample_with_rejection_matches_log_prob():
-    """The rejection step used to simulate SBC data (tests/_small_problems.truncated_crp_accept_prob)
-    turns ChineseRestaurantProcess.sample draws into draws of its (truncated) log_prob."""
-    prior = _hyper("crp").partition_prior(N)
-    draws = np.asarray(prior.sample(jax.random.PRNGKey(0), (PRIOR_DRAWS,)))
-    u = np.random.default_rng(0).uniform(size=PRIOR_DRAWS)
-    keep = u < truncated_crp_accept_prob(draws, prior.alpha, S)
-    res = _prior_gof(prior, draws[keep])
-    assert res.pvalue > LEVEL, res
-
-
-@pytest.mark.xfail(strict=True, reason=(
-    "library bug (models/distributions.py, _PartitionPrior.sample with ChineseRestaurantProcess."
-    "seat_log_weights): when all num_slots slots are occupied the sequential sampler renormalises "
-    "n_s / i instead of conditioning on K <= num_slots, so sample() does not draw from log_prob() "
-    "whenever N > s_max (prior-predictive simulation over-weights K = s_max)"))
 def test_crp_sample_matches_log_prob():
+    """With N > s_max the truncation binds; sample() rejects draws the untruncated CRP would have
+    seated at a new table when every slot is full, so it draws exactly from log_prob."""
     prior = _hyper("crp").partition_prior(N)
     draws = np.asarray(prior.sample(jax.random.PRNGKey(0), (PRIOR_DRAWS,)))
     res = _prior_gof(prior, draws)
