@@ -2,16 +2,16 @@
 
 The sweep in :mod:`rescam.inference.kernel` composes them in this order:
 
-1. :func:`crp_gibbs` - C_n | C_-n, params, with pi_n and z_n summed out (blocked; sequential scan
+1. :func:`draw_phi`, :func:`draw_psi` - Dirichlet, eqs. (11)-(12).
+2. :func:`draw_mu_lam` - Normal-Gamma, eqs. (3)-(4).
+3. :func:`draw_nu` - von Mises, eq. (5) (conjugate given kappa).
+4. :func:`mh_kappa` - random-walk Metropolis-Hastings on log kappa, eq. (6) (the paper's MH step).
+5. :func:`crp_gibbs` - C_n | C_-n, params, with pi_n and z_n summed out (blocked; sequential scan
    because the CRP couples the scenes).
-2. :func:`draw_reference` / :func:`draw_word_position` - pi_n, z_n | C_n (independent across scenes).
-3. :func:`draw_phi`, :func:`draw_psi` - Dirichlet, eqs. (11)-(12).
-4. :func:`draw_mu_lam` - Normal-Gamma, eqs. (3)-(4).
-5. :func:`draw_nu` - von Mises, eq. (5) (conjugate given kappa).
-6. :func:`mh_kappa` - random-walk Metropolis-Hastings on log kappa, eq. (6) (the paper's MH step).
+6. :func:`draw_reference` / :func:`draw_word_position` - pi_n, z_n | C_n (independent across scenes).
 
-Empty concept slots get exact prior draws in 3-6: they are the auxiliary tables of Neal (2000),
-Algorithm 8, that a scene may open in step 1.
+Empty concept slots get exact prior draws in 1-4: they are the auxiliary tables of Neal (2000),
+Algorithm 8, that a scene may open in step 5.
 """
 
 from __future__ import annotations
@@ -116,17 +116,26 @@ def location_words(data: Data, z):
     return jnp.take_along_axis(data.words, z[:, None], axis=1)[:, 0]
 
 
-def draw_phi(key, data: Data, c, z, num_concepts, vocab_size, beta):
-    """phi_s | C, z, w ~ Dir(beta^R + counts of the location words of concept s), eq. (11)."""
+def phi_concentration(data: Data, c, z, num_concepts, vocab_size, beta):
+    """Dirichlet parameters of phi_s | C, z, w: beta^R + counts of concept s's location words, eq. (11)."""
     counts = jnp.zeros((num_concepts, vocab_size), jnp.float32).at[c, location_words(data, z)].add(1.0)
-    return _dirichlet(key, beta + counts)
+    return beta + counts
+
+
+def psi_concentration(data: Data, z, beta, vocab_size):
+    """Dirichlet parameters of psi | z, w: beta^psi + counts of every other word, eq. (12)."""
+    not_loc = data.word_mask & (jnp.arange(data.words.shape[1]) != z[:, None])
+    return beta + jnp.zeros(vocab_size, jnp.float32).at[data.words].add(not_loc.astype(jnp.float32))
+
+
+def draw_phi(key, data: Data, c, z, num_concepts, vocab_size, beta):
+    """phi | C, z, w, eq. (11)."""
+    return _dirichlet(key, phi_concentration(data, c, z, num_concepts, vocab_size, beta))
 
 
 def draw_psi(key, data: Data, z, beta, vocab_size):
-    """psi | z, w ~ Dir(beta^psi + counts of all other words), eq. (12)."""
-    not_loc = data.word_mask & (jnp.arange(data.words.shape[1]) != z[:, None])
-    counts = jnp.zeros(vocab_size, jnp.float32).at[data.words].add(not_loc.astype(jnp.float32))
-    return _dirichlet(key, beta + counts)
+    """psi | z, w, eq. (12)."""
+    return _dirichlet(key, psi_concentration(data, z, beta, vocab_size))
 
 
 def reference_values(data: Data, pi):
@@ -136,18 +145,27 @@ def reference_values(data: Data, pi):
     return d, a
 
 
-def draw_mu_lam(key, d, prior):
-    """(mu, lam) | reference distances ~ Normal-Gamma posterior of eqs. (3)-(4)."""
+def normal_gamma_posterior(d, prior):
+    """(mu_n, lambda_n, a_n, b_n) of the Normal-Gamma posterior of eqs. (3)-(4) given reference distances."""
     n = d.shape[0]
     mean = jnp.mean(d)
     lam_n = prior.lambda0 + n
     mu_n = (prior.lambda0 * prior.mu0 + n * mean) / lam_n
     a_n = prior.a0 + 0.5 * n
     b_n = prior.b0 + 0.5 * (jnp.sum((d - mean) ** 2) + prior.lambda0 * n * (mean - prior.mu0) ** 2 / lam_n)
+    return mu_n, lam_n, a_n, b_n
+
+
+def mu_given_lam(key, lam, mu_n, lam_n):
+    return mu_n + jax.random.normal(key) / jnp.sqrt(lam_n * lam)
+
+
+def draw_mu_lam(key, d, prior):
+    """(mu, lam) | reference distances ~ Normal-Gamma posterior of eqs. (3)-(4)."""
+    mu_n, lam_n, a_n, b_n = normal_gamma_posterior(d, prior)
     k1, k2 = jax.random.split(key)
     lam = jax.random.gamma(k1, a_n) / b_n
-    mu = mu_n + jax.random.normal(k2) / jnp.sqrt(lam_n * lam)
-    return mu, lam
+    return mu_given_lam(k2, lam, mu_n, lam_n), lam
 
 
 def concept_angle_stats(c, theta, s):
@@ -210,18 +228,31 @@ def mh_kappa(key, kappa, nu, stats, kappa_prior, step, num_steps):
 
 
 def update_parameters(key, data: Data, sites: dict, hyper: Hyper, step):
-    """Steps 3-6 of the sweep: every continuous site given the discrete latents (C, pi, z)."""
+    """Steps 1-4 of the sweep: every continuous site given the discrete latents (C, pi, z).
+
+    phi, psi and lam are drawn through ONE ``jax.random.gamma`` call on their concatenated shape
+    parameters: the same draws as :func:`draw_phi`, :func:`draw_psi`, :func:`draw_mu_lam`, but a
+    gamma sampler compiles in 1-2 s, so one instead of three saves seconds on every compile."""
     pr, s, v = hyper.cfg.priors, hyper.s_max, hyper.vocab_size
     c, pi, z = sites["C"], sites["pi"], sites["z"]
-    k = jax.random.split(key, 5)
-    phi = draw_phi(k[0], data, c, z, s, v, pr.words.beta_R)
-    psi = draw_psi(k[1], data, z, pr.words.beta_psi, v)
+    k = jax.random.split(key, 4)
     d, theta = reference_values(data, pi)
-    mu, lam = draw_mu_lam(k[2], d, pr.distance)
+    mu_n, lam_n, a_n, b_n = normal_gamma_posterior(d, pr.distance)
+    shapes = jnp.concatenate([
+        phi_concentration(data, c, z, s, v, pr.words.beta_R).ravel(),
+        psi_concentration(data, z, pr.words.beta_psi, v),
+        jnp.reshape(a_n, (1,)).astype(jnp.float32),
+    ])
+    g = jax.random.gamma(k[0], shapes)
+    g_phi = g[: s * v].reshape(s, v)
+    phi = g_phi / jnp.sum(g_phi, axis=1, keepdims=True)
+    psi = g[s * v : s * v + v] / jnp.sum(g[s * v : s * v + v])
+    lam = g[-1] / b_n
+    mu = mu_given_lam(k[1], lam, mu_n, lam_n)
     stats = concept_angle_stats(c, theta, s)
-    nu = draw_nu(k[3], stats, sites["kappa"], pr.nu)
+    nu = draw_nu(k[2], stats, sites["kappa"], pr.nu)
     kappa, info = mh_kappa(
-        k[4], sites["kappa"], nu, stats, hyper.kappa_prior(), step, hyper.cfg.inference.kappa_mh_steps
+        k[3], sites["kappa"], nu, stats, hyper.kappa_prior(), step, hyper.cfg.inference.kappa_mh_steps
     )
     f32 = lambda a: jnp.asarray(a, jnp.float32)  # noqa: E731  keep the scan carry's dtypes fixed
     new = dict(sites, mu=f32(mu), lam=f32(lam), nu=f32(nu), kappa=f32(kappa), phi=f32(phi), psi=f32(psi))
@@ -229,7 +260,7 @@ def update_parameters(key, data: Data, sites: dict, hyper: Hyper, step):
 
 
 def update_discrete(key, data: Data, sites: dict, hyper: Hyper):
-    """Steps 1-2 of the sweep: C by sequential CRP Gibbs with (pi, z) summed out, then pi and z."""
+    """Steps 5-6 of the sweep: C by sequential CRP Gibbs with (pi, z) summed out, then pi and z."""
     k1, k2, k3 = jax.random.split(key, 3)
     ref_table = log_reference_table(data, sites["mu"], sites["lam"], sites["nu"], sites["kappa"], hyper.e)
     word_table = log_word_table(data, sites["phi"], sites["psi"])

@@ -2,13 +2,16 @@
 
 One ``sample`` call is one sweep of paper section 3.3.2 over every latent of eq. (15):
 
-1. C_n (eq. 8) by sequential CRP Gibbs, with pi_n (eq. 7) and z_n (eq. 13) summed out;
-2. pi_n and z_n given C_n;
-3. phi (eq. 11), psi (eq. 12) by conjugate Dirichlet draws;
-4. mu, lam (eqs. 3-4) by their Normal-Gamma conditional;
-5. nu_s (eq. 5) by its von Mises conditional given kappa_s;
-6. kappa_s (eq. 6) by random-walk Metropolis-Hastings on log kappa, step size adapted to
-   ``kappa_target_accept`` during warm-up (Robbins-Monro) and frozen afterwards.
+1. phi (eq. 11), psi (eq. 12) by conjugate Dirichlet draws;
+2. mu, lam (eqs. 3-4) by their Normal-Gamma conditional;
+3. nu_s (eq. 5) by its von Mises conditional given kappa_s;
+4. kappa_s (eq. 6) by random-walk Metropolis-Hastings on log kappa, step size adapted to
+   ``kappa_target_accept`` during warm-up (Robbins-Monro) and frozen afterwards;
+5. C_n (eq. 8) by sequential CRP Gibbs, with pi_n (eq. 7) and z_n (eq. 13) summed out;
+6. pi_n and z_n given C_n.
+
+The parameters come first so that ``init`` only draws the discrete latents (and kappa) from their
+priors: it compiles in a fraction of the time a full sweep takes.
 
 The data are read from the model's keyword arguments, so ``numpyro.infer.MCMC`` runs it like any
 kernel. When ``w`` is [L, N, T] (L candidate word-sequence lists of Algorithm 1, one shared set of
@@ -117,19 +120,23 @@ class ReSCAMGibbs(MCMCKernel):
         return ReSCAMGibbsState(jnp.zeros((), jnp.int32), *lists, k_state)
 
     def _init_list(self, key, data: Data, hyper: Hyper):
-        """Discrete latents from their priors, then every continuous site from its conditional."""
-        k = jax.random.split(key, 5)
-        n = data.words.shape[0]
+        """C, pi, z and kappa from their priors. The other sites are placeholders of the right shape
+        and dtype: the first sweep draws them from their conditionals before anything reads them."""
+        k = jax.random.split(key, 4)
+        n, s, v = data.words.shape[0], hyper.s_max, hyper.vocab_size
         u = jax.random.uniform
+        f32 = jnp.float32
         sites = {
+            "mu": jnp.zeros((), f32), "lam": jnp.ones((), f32), "nu": jnp.zeros(s, f32),
+            "kappa": hyper.kappa_prior().sample(k[3], (s,)).astype(f32),
+            "phi": jnp.full((s, v), 1.0 / v, f32), "psi": jnp.full(v, 1.0 / v, f32),
             "C": hyper.partition_prior(n).sample(k[0]).astype(jnp.int32),
             "pi": _uniform_index(u(k[1], (n,)), data.cand_mask),
             "z": _uniform_index(u(k[2], (n,)), data.word_mask),
-            "kappa": hyper.kappa_prior().sample(k[3], (hyper.s_max,)).astype(jnp.float32),
         }
-        step0 = jnp.log(jnp.float32(hyper.cfg.inference.kappa_init_step))
-        sites, info = update_parameters(k[4], data, sites, hyper, jnp.exp(step0))
-        return sites, step0, info.accept_prob, self._log_joint(data, hyper, sites), _occupied(sites, hyper)
+        step0 = jnp.log(f32(hyper.cfg.inference.kappa_init_step))
+        no_joint = jnp.array(jnp.nan, f32)  # not a draw of the chain yet
+        return sites, step0, jnp.zeros((), f32), no_joint, _occupied(sites, hyper)
 
     # ---- sample -----------------------------------------------------------------------------
     def sample(self, state, model_args, model_kwargs):
@@ -150,8 +157,8 @@ class ReSCAMGibbs(MCMCKernel):
 
     def _sweep(self, key, sites, log_step, i, data: Data, hyper: Hyper):
         k1, k2 = jax.random.split(key)
-        sites = update_discrete(k1, data, sites, hyper)
-        sites, info = update_parameters(k2, data, sites, hyper, jnp.exp(log_step))
+        sites, info = update_parameters(k1, data, sites, hyper, jnp.exp(log_step))
+        sites = update_discrete(k2, data, sites, hyper)
         log_step = self._adapt(log_step, info.accept_prob, i, hyper)
         return sites, log_step, info.accept_prob, self._log_joint(data, hyper, sites), _occupied(sites, hyper)
 
