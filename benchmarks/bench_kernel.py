@@ -3,8 +3,8 @@
 
 Run from the repository root::
 
-    .venv/bin/python benchmarks/bench_kernel.py            # full run (~25-40 min on 2 cores)
-    .venv/bin/python benchmarks/bench_kernel.py --quick    # smoke test (small sizes, < 3 min)
+    .venv/bin/python benchmarks/bench_kernel.py            # full run (~17-20 min on 2 shared cores)
+    .venv/bin/python benchmarks/bench_kernel.py --quick    # smoke test (small sizes, ~2 min)
 
 It prints Markdown tables and writes them to ``benchmarks/results/kernel.md`` (``--quick``:
 ``benchmarks/results/kernel-quick.md``; ``--out`` overrides). See ``benchmarks/README.md`` for the
@@ -473,8 +473,11 @@ def part2(results: dict) -> str:
     for j in SET.cmp_js:
         a = scenes(j)
         entries = {}  # name -> (chains, method, warmup, samples, compile s, exec s, Diag mu, Diag lam)
-        if SET.custom_cmp is not None:
-            cw, cs = SET.custom_cmp
+        own = SET.custom_cmp
+        if own is None and not any(k[0] == j for k in results.get("part1", {})):
+            own = SET.table8  # --quick --parts 2: no part 1 run to reuse
+        if own is not None:
+            cw, cs = own
             log(f"part 2: J={j} custom kernel, 1 list x {C} chains ({cw}/{cs})")
             s, t = run_custom(a, a.words, C, cw, cs, key=11)
             entries["custom, 1 list"] = (f"{C} vectorized", C, cw, cs, t.compile, t.exec,

@@ -107,9 +107,15 @@ def draw_word_position(key, word_table, c):
     return inverse_cdf_categorical(jax.random.uniform(key, c.shape), logits)
 
 
+def _floor(p):
+    """float32 Gamma(0.1) draws underflow to 0 now and then; a probability of exactly 0 makes
+    Dir(0.1).log_prob +inf, so probabilities are floored at the smallest normal float (mass < 1e-37)."""
+    return jnp.maximum(p, TINY)
+
+
 def _dirichlet(key, concentration):
     g = jax.random.gamma(key, concentration)
-    return g / jnp.sum(g, axis=-1, keepdims=True)
+    return _floor(g / jnp.sum(g, axis=-1, keepdims=True))
 
 
 def location_words(data: Data, z):
@@ -227,6 +233,30 @@ def mh_kappa(key, kappa, nu, stats, kappa_prior, step, num_steps):
     return new_kappa.astype(kappa.dtype), KappaMHInfo(mean_acc)
 
 
+def distance_mode(data: Data, e, grid: int = 48):
+    """(mu, sd) maximising the distance-only profile likelihood of eq. (2),
+    sum_n log sum_j N(l_nj | mu, sd^2) / U(l_nj | 0, e), over a grid. Used only to start chains in
+    the basin where the reference distances are tight: with many candidates (J = 20) a chain started
+    from random references can settle where mu, lam describe distractors (found in benchmarks)."""
+    d, m = data.distance, data.cand_mask
+    mus = jnp.linspace(0.0, jnp.max(jnp.where(m, d, 0.0)), grid)
+    sds = jnp.geomspace(0.02, e / 2.0, 16)
+    mu, sd = mus[:, None, None, None], sds[None, :, None, None]
+    ll = normal_logpdf(d, mu, 1.0 / sd**2) - jnp.where(uniform_location_logpdf(d, e) > -jnp.inf,
+                                                        uniform_location_logpdf(d, e), 0.0)
+    score = jnp.sum(logsumexp(jnp.where(m, ll, -jnp.inf), axis=-1), axis=-1)  # [grid, 16]
+    i, j = jnp.unravel_index(jnp.argmax(score), score.shape)
+    return mus[i], sds[j]
+
+
+def draw_initial_reference(key, data: Data, e):
+    """pi_n drawn from the distance-only conditional at :func:`distance_mode` (a chain's start)."""
+    mu, sd = distance_mode(data, e)
+    logits = normal_logpdf(data.distance, mu, 1.0 / sd**2)
+    logits = jnp.where(data.cand_mask, logits, -jnp.inf)
+    return inverse_cdf_categorical(jax.random.uniform(key, logits.shape[:1]), logits)
+
+
 def update_parameters(key, data: Data, sites: dict, hyper: Hyper, step):
     """Steps 1-4 of the sweep: every continuous site given the discrete latents (C, pi, z).
 
@@ -245,8 +275,8 @@ def update_parameters(key, data: Data, sites: dict, hyper: Hyper, step):
     ])
     g = jax.random.gamma(k[0], shapes)
     g_phi = g[: s * v].reshape(s, v)
-    phi = g_phi / jnp.sum(g_phi, axis=1, keepdims=True)
-    psi = g[s * v : s * v + v] / jnp.sum(g[s * v : s * v + v])
+    phi = _floor(g_phi / jnp.sum(g_phi, axis=1, keepdims=True))
+    psi = _floor(g[s * v : s * v + v] / jnp.sum(g[s * v : s * v + v]))
     lam = g[-1] / b_n
     mu = mu_given_lam(k[1], lam, mu_n, lam_n)
     stats = concept_angle_stats(c, theta, s)

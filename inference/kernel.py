@@ -52,7 +52,7 @@ from numpyro.util import is_prng_key
 
 from rescam.models.rescam import Hyper, rescam_model
 
-from .conditionals import Data, update_discrete, update_parameters
+from .conditionals import Data, draw_initial_reference, update_discrete, update_parameters
 
 __all__ = ["ReSCAMGibbs", "ReSCAMGibbsState", "data_from_kwargs"]
 
@@ -120,7 +120,8 @@ class ReSCAMGibbs(MCMCKernel):
         return ReSCAMGibbsState(jnp.zeros((), jnp.int32), *lists, k_state)
 
     def _init_list(self, key, data: Data, hyper: Hyper):
-        """C, pi, z and kappa from their priors. The other sites are placeholders of the right shape
+        """C, z and kappa from their priors, pi from the distance-only conditional at the distance
+        mode (:func:`draw_initial_reference`). The other sites are placeholders of the right shape
         and dtype: the first sweep draws them from their conditionals before anything reads them."""
         k = jax.random.split(key, 4)
         n, s, v = data.words.shape[0], hyper.s_max, hyper.vocab_size
@@ -131,7 +132,7 @@ class ReSCAMGibbs(MCMCKernel):
             "kappa": hyper.kappa_prior().sample(k[3], (s,)).astype(f32),
             "phi": jnp.full((s, v), 1.0 / v, f32), "psi": jnp.full(v, 1.0 / v, f32),
             "C": hyper.partition_prior(n).sample(k[0]).astype(jnp.int32),
-            "pi": _uniform_index(u(k[1], (n,)), data.cand_mask),
+            "pi": draw_initial_reference(k[1], data, hyper.e),
             "z": _uniform_index(u(k[2], (n,)), data.word_mask),
         }
         step0 = jnp.log(f32(hyper.cfg.inference.kappa_init_step))

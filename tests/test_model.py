@@ -130,3 +130,44 @@ def test_kernel_never_assigns_a_masked_candidate_or_word(short_run):
     s = mcmc.get_samples(group_by_chain=True)
     assert np.all(np.asarray(s["pi"])[..., :4] < 2)
     assert np.all(np.asarray(s["z"])[..., ::3] < 2)
+
+
+def test_parameter_draws_never_underflow_to_zero_probability():
+    """Float32 Gamma(0.1) draws underflow to 0 with probability ~1.6e-4 each (P(G < 1e-38)); over
+    2000 x (10 x 5 + 5) entries about 18 zeros are expected without the floor, and each one made the
+    model's Dir(0.1) log density +inf (seen in benchmarks at J = 20)."""
+    from numpyro.distributions import Dirichlet
+
+    from rescam.inference.conditionals import update_parameters
+    from rescam.inference.kernel import data_from_kwargs
+
+    cand, wm = masks()
+    hyper = Hyper(load_config(), V)
+    rng = np.random.default_rng(0)
+    x = jnp.stack([jnp.asarray(rng.uniform(0.1, 3, (N, J)), jnp.float32),
+                   jnp.asarray(rng.uniform(0, 6.28, (N, J)), jnp.float32)], -1)
+    kw = dict(x=x, w=jnp.zeros((N, T), jnp.int32), cand_mask=cand, word_mask=wm, hyper=hyper)
+    data, _ = data_from_kwargs(kw)
+    sites = {"C": jnp.zeros(N, jnp.int32), "pi": jnp.zeros(N, jnp.int32), "z": jnp.zeros(N, jnp.int32),
+             "kappa": jnp.full(hyper.s_max, 20.0)}
+    draw = jax.jit(jax.vmap(lambda k: update_parameters(k, data, sites, hyper, 0.3)[0]))
+    out = draw(jax.random.split(jax.random.PRNGKey(0), 2000))
+    assert float(out["phi"].min()) > 0 and float(out["psi"].min()) > 0
+    lp = Dirichlet(jnp.full(V, 0.1)).log_prob(out["phi"])
+    assert bool(jnp.all(jnp.isfinite(lp)))
+
+
+def test_chains_start_from_the_distance_mode():
+    """The start of a chain (not its target): at J = 20 the distance-only profile likelihood of eq. (2)
+    finds the reference distances' N(1.0, 0.2) among 19 uniform distractors, so initial references
+    are mostly right instead of 1 in 20."""
+    from rescam.inference.conditionals import Data, distance_mode, draw_initial_reference
+    from rescam.scenes import simulate_experiment1
+
+    a = simulate_experiment1(20, seed=8).to_arrays()
+    data = Data(jnp.asarray(a.distance), jnp.asarray(a.angle), jnp.asarray(a.cand_mask),
+                jnp.asarray(a.words), jnp.asarray(a.word_mask))
+    mu, sd = distance_mode(data, 5.0)
+    assert abs(float(mu) - 1.0) < 0.1 and 0.1 < float(sd) < 0.35
+    pi = np.asarray(draw_initial_reference(jax.random.PRNGKey(0), data, 5.0))
+    assert (pi == a.true_reference).mean() > 0.3  # chance is 0.05
