@@ -143,6 +143,44 @@ def dahl_partition(C: np.ndarray, max_cols: int = 4096) -> tuple[int, np.ndarray
     return best, _relabel_by_size(C[best])
 
 
+def vi_losses(C: np.ndarray, max_cols: int = 4096) -> np.ndarray:
+    """Lower bound of the posterior expected variation of information of every draw's partition
+    (Wade & Ghahramani 2018, eq. 4.4 with Jensen's inequality), from the co-assignment matrix P:
+    (1/N) sum_n [log2 |c(n)| - 2 log2 sum_{m in c(n)} P_nm + log2 sum_m P_nm]."""
+    C = np.asarray(C)
+    if C.ndim != 2:
+        raise ValueError(f"C must be [draws, scenes], got shape {C.shape}")
+    P = similarity_matrix(C, max_cols).astype(np.float64)
+    dense, K = _dense_labels(C)
+    const = np.log2(P.sum(axis=1))
+    losses = np.empty(C.shape[0], dtype=np.float64)
+    for sl in _draw_chunks(K, max_cols):
+        O = _one_hot_block(dense[sl], K[sl]).astype(np.float64)  # [N, sum_k K_d]
+        size = O.sum(axis=0)  # cluster sizes, one column per (draw, cluster)
+        mass = P @ O  # [N, cols]: sum over the cluster's members of P_nm
+        per_scene = (np.log2(np.maximum(size, 1.0)) - 2.0 * np.log2(np.maximum(mass, 1e-300))) * O
+        owner = np.repeat(np.arange(sl.stop - sl.start), K[sl])
+        totals = np.zeros((per_scene.shape[0], sl.stop - sl.start))
+        np.add.at(totals.T, owner, per_scene.T)
+        losses[sl] = np.mean(totals + const[:, None], axis=0)
+    return losses
+
+
+def vi_partition(C: np.ndarray, max_cols: int = 4096) -> tuple[int, np.ndarray]:
+    """The posterior draw minimising the expected-VI bound (:func:`vi_losses`), relabelled by size.
+
+    Binder's loss, which Dahl's least squares minimises, is known to over-split: a small concept that
+    appears in about half of the draws is kept. VI does not reward such splinters (Wade & Ghahramani
+    2018, section 4): on Experiment I with true words it returns the four concepts where Dahl kept a
+    2-scene splinter (docs/model.md)."""
+    C = np.asarray(C)
+    best = int(np.argmin(vi_losses(C, max_cols)))
+    return best, _relabel_by_size(C[best])
+
+
+PARTITION_ESTIMATORS = {"vi": vi_partition, "dahl": dahl_partition}
+
+
 # ---------------------------------------------------------------------------------------------
 # Label alignment and averaging
 # ---------------------------------------------------------------------------------------------
@@ -184,10 +222,11 @@ def _check_samples(samples: dict) -> dict[str, np.ndarray]:
     return s
 
 
-def point_estimate(samples: dict[str, np.ndarray], vocab) -> PointEstimate:
+def point_estimate(samples: dict[str, np.ndarray], vocab, partition: str = "vi") -> PointEstimate:
     """Point estimate from flattened posterior draws (leading axis D).
 
-    Label alignment: the partition is Dahl's least-squares clustering (:func:`dahl_partition`).
+    Label alignment: the partition is the posterior draw chosen by ``partition``: ``"vi"``
+    (:func:`vi_partition`, default) or ``"dahl"`` (:func:`dahl_partition`).
     For each draw d and Dahl cluster k, the draw's label for k is the most common value of
     C[d, members of k] (:func:`align_labels`); the concept parameters of draw d at that label
     are then averaged over draws -- ``nu`` by circular mean, ``kappa`` and ``phi`` arithmetically.
@@ -199,7 +238,9 @@ def point_estimate(samples: dict[str, np.ndarray], vocab) -> PointEstimate:
     C = s["C"].astype(np.int64)
     D, N = C.shape
     S = s["nu"].shape[1]
-    _, partition = dahl_partition(C)
+    if partition not in PARTITION_ESTIMATORS:
+        raise ValueError(f"partition: unknown estimator {partition!r} (choose from vi, dahl)")
+    _, partition = PARTITION_ESTIMATORS[partition](C)
     lab = align_labels(C, partition, S)                        # [D, K]
     rows = np.arange(D)[:, None]
     pi = s["pi"].astype(np.int64)

@@ -171,10 +171,18 @@ class InferenceSettings(_Strict):
     seed: Annotated[int, Field(ge=0)] = 0
 
 
+class EstimateSettings(_Strict):
+    """Point estimate of the partition from the draws: ``vi`` (Wade & Ghahramani 2018, default) or
+    ``dahl`` (Dahl 2006 least squares = Binder's loss, which keeps splinters seen in half the draws)."""
+
+    partition: Literal["vi", "dahl"] = "vi"
+
+
 class RescamConfig(_Strict):
     model: ModelSettings = ModelSettings()
     priors: Priors = Priors()
     inference: InferenceSettings = InferenceSettings()
+    estimate: EstimateSettings = EstimateSettings()
 
 
 def _format_error(err: ValidationError, source: str) -> str:

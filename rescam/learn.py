@@ -60,10 +60,10 @@ def true_concepts(scene_set: SceneSet, arrays: SceneArrays) -> list[TrueConcept]
 
 def learn_arrays(arrays: SceneArrays, cfg: RescamConfig, truth: list[TrueConcept] | None,
                  seed: int | None = None) -> LearnResult:
-    """Fit, point-estimate (Dahl partition, aligned labels), score and diagnose one word list."""
+    """Fit, point-estimate (VI or Dahl partition, aligned labels), score and diagnose one word list."""
     result = fit(arrays, cfg, seed=seed)
     samples, _ = draws(result)
-    estimate = point_estimate(samples, arrays.vocab)
+    estimate = point_estimate(samples, arrays.vocab, cfg.estimate.partition)
     has_truth = bool(np.any(arrays.true_concept >= 0))
     metrics = metrics_dict(
         estimate,

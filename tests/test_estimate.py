@@ -111,3 +111,32 @@ def test_eq24_stable_for_huge_kappa():
     post = location_word_posterior(est, [1.0, 50.0], [np.pi / 2 + 0.3, np.pi])
     assert np.all(np.isfinite(post))
     assert describe(est, [1.0, 50.0], [np.pi / 2 + 0.3, np.pi]) == ["ushiro", "migi"]
+
+
+def test_vi_losses_equal_the_brute_force_bound():
+    """vi_losses against the Wade & Ghahramani (2018) bound written out with N x N matrices."""
+    from rescam.inference.estimate import similarity_matrix, vi_losses
+
+    rng = np.random.default_rng(0)
+    C = rng.integers(0, 4, (50, 20))
+    C[:, :10] = 0
+    P = similarity_matrix(C).astype(np.float64)
+    brute = [np.mean(np.log2((c[:, None] == c).sum(1)) - 2 * np.log2(((c[:, None] == c) * P).sum(1))
+                     + np.log2(P.sum(1))) for c in C]
+    assert np.allclose(vi_losses(C), brute, atol=1e-6)
+
+
+def test_vi_drops_a_splinter_that_dahl_keeps():
+    """A 2-scene splinter in 60% of the draws: Binder/Dahl keeps it (pairs split 60% of the time cost
+    less split), VI merges it; both see through label permutations."""
+    from rescam.inference.estimate import dahl_partition, vi_partition
+
+    rng = np.random.default_rng(1)
+    C = np.tile(np.repeat(np.arange(4), 20), (200, 1))
+    split = rng.random(200) < 0.6
+    C[split, :2] = 4
+    C = np.stack([rng.permutation(6)[c] for c in C])
+    assert len(set(dahl_partition(C)[1])) == 5
+    _, part = vi_partition(C)
+    assert len(set(part)) == 4
+    assert adjusted_rand_score(np.repeat(np.arange(4), 20), part) == 1.0
