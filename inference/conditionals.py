@@ -47,21 +47,67 @@ class Data(NamedTuple):
     word_mask: jax.Array
 
 
-def log_reference_table(data: Data, mu, lam, nu, kappa, e):
-    """log p(x'_n, pi_n = j | C_n = s, params) of eqs. (2), (7) for all n, j, s -> [N, J, S].
-
-    The reference candidate j is scored by N x vM, every other real candidate by U(0,e) x U(0,2pi);
-    the uniform term of j itself is removed from the scene's total, and a scene where another
-    candidate lies beyond e cannot have j as reference (its uniform density is 0)."""
-    l, t, m = data.distance, data.angle, data.cand_mask
-    ref = normal_logpdf(l, mu, lam)[..., None] + von_mises_logpdf(t[..., None], nu, kappa)
+def log_candidate_rest(data: Data, mu, lam, e):
+    """The part of log p(x'_n, pi_n = j | params) of eqs. (2), (7) that does not depend on the concept:
+    N(l_nj | mu, 1/lam), the uniform terms of every other real candidate, and log 1/J_n -> [N, J]
+    (-inf for padded candidates). The uniform term of j itself is left out of the scene's total, and a
+    scene where another candidate lies beyond e cannot have j as reference (its uniform density is 0)."""
+    l, m = data.distance, data.cand_mask
     unif = uniform_location_logpdf(l, e)
     out = m & ~jnp.isfinite(unif)
     finite_sum = jnp.sum(jnp.where(m & ~out, unif, 0.0), axis=1, keepdims=True)
     others_out = jnp.sum(out, axis=1, keepdims=True) - out
     rest = jnp.where(others_out > 0, -jnp.inf, finite_sum - jnp.where(out, 0.0, unif))
     log_prior = -jnp.log(jnp.sum(m, axis=1, keepdims=True))
-    return jnp.where(m[..., None], ref + (rest + log_prior)[..., None], -jnp.inf)
+    return jnp.where(m, normal_logpdf(l, mu, lam) + rest + log_prior, -jnp.inf)
+
+
+def log_reference_table(data: Data, mu, lam, nu, kappa, e):
+    """log p(x'_n, pi_n = j | C_n = s, params) of eqs. (2), (7) for all n, j, s -> [N, J, S]."""
+    rest = log_candidate_rest(data, mu, lam, e)
+    return rest[..., None] + von_mises_logpdf(data.angle[..., None], nu, kappa)
+
+
+def concept_angle_loglik(data: Data, rest, c, kappa, angles):
+    """log p(x'_n for n in concept s | nu_s = angles[m, s]) with pi summed out (eqs. 2, 7), per s.
+
+    ``angles`` [M, S] -> [M, S]: each scene is scored at the angle of its own concept C_n."""
+    a_n = angles[:, c]  # [M, N]
+    per_scene = logsumexp(rest + von_mises_logpdf(data.angle, a_n[..., None], kappa[c][:, None]), axis=-1)
+    return per_scene @ jax.nn.one_hot(c, angles.shape[1], dtype=per_scene.dtype)
+
+
+def nu_collapsed_mh(key, data: Data, sites: dict, hyper: Hyper, grid: int = 72):
+    """Independence Metropolis-Hastings on every nu_s with pi summed out (eqs. 2, 5, 7).
+
+    The proposal is piecewise uniform over ``grid`` cells of the circle, each cell weighted by the
+    collapsed target at its centre, so nu can jump to another direction in one step; the acceptance
+    ratio uses the exact target, so the grid only shapes the proposal. Why: given pi, nu_s is tied to
+    the candidates its scenes currently use, and with many candidates (J = 20) a concept could sit at
+    a wrong direction explained by distractors. Summing pi out makes the move exact only if pi is
+    redrawn before anything conditions on it: :func:`update_discrete` does that next."""
+    c, kappa = sites["C"], sites["kappa"]
+    s = kappa.shape[0]
+    width = 2.0 * math.pi / grid
+    rest = log_candidate_rest(data, sites["mu"], sites["lam"], hyper.e)
+    prior = hyper.cfg.priors.nu
+
+    def target(angles):  # [M, S] -> [M, S]
+        log_prior = von_mises_logpdf(angles, prior.loc, prior.concentration)
+        return concept_angle_loglik(data, rest, c, kappa, angles) + log_prior
+
+    centres = -math.pi + (jnp.arange(grid) + 0.5) * width
+    log_q = jax.nn.log_softmax(target(jnp.broadcast_to(centres[:, None], (grid, s))), axis=0)  # [G, S]
+    k1, k2, k3 = jax.random.split(key, 3)
+    cell = inverse_cdf_categorical(jax.random.uniform(k1, (s,)), log_q.T)
+    proposal = -math.pi + (cell + jax.random.uniform(k2, (s,))) * width
+    current = jnp.mod(sites["nu"] + math.pi, 2.0 * math.pi) - math.pi
+    cur_cell = jnp.clip(jnp.floor((current + math.pi) / width).astype(jnp.int32), 0, grid - 1)
+    t = target(jnp.stack([current, proposal]))
+    cols = jnp.arange(s)
+    log_ratio = t[1] - t[0] + log_q[cur_cell, cols] - log_q[cell, cols]
+    accept = jnp.log(jax.random.uniform(k3, (s,))) < log_ratio
+    return dict(sites, nu=jnp.where(accept, proposal, current).astype(jnp.float32))
 
 
 def log_word_table(data: Data, phi, psi):
@@ -290,8 +336,10 @@ def update_parameters(key, data: Data, sites: dict, hyper: Hyper, step):
 
 
 def update_discrete(key, data: Data, sites: dict, hyper: Hyper):
-    """Steps 5-6 of the sweep: C by sequential CRP Gibbs with (pi, z) summed out, then pi and z."""
-    k1, k2, k3 = jax.random.split(key, 3)
+    """Steps 5-7 of the sweep, everything with pi summed out until pi is redrawn: nu by the collapsed
+    MH move, C by sequential CRP Gibbs with (pi, z) summed out, then pi and z given C."""
+    k0, k1, k2, k3 = jax.random.split(key, 4)
+    sites = nu_collapsed_mh(k0, data, sites, hyper)
     ref_table = log_reference_table(data, sites["mu"], sites["lam"], sites["nu"], sites["kappa"], hyper.e)
     word_table = log_word_table(data, sites["phi"], sites["psi"])
     marginal = logsumexp(ref_table, axis=1) + logsumexp(word_table, axis=1)

@@ -52,7 +52,7 @@ from numpyro.util import is_prng_key
 
 from rescam.models.rescam import Hyper, rescam_model
 
-from .conditionals import Data, draw_initial_reference, update_discrete, update_parameters
+from .conditionals import Data, distance_mode, draw_initial_reference, update_discrete, update_parameters
 
 __all__ = ["ReSCAMGibbs", "ReSCAMGibbsState", "data_from_kwargs"]
 
@@ -66,6 +66,7 @@ class ReSCAMGibbsState(NamedTuple):
     accept_prob: jax.Array  # mean MH acceptance probability of kappa in the last sweep
     log_joint: jax.Array  # log density of the model at ``sites`` (eqs. 2-13)
     n_occupied: jax.Array  # concepts with at least one scene (int32)
+    distance_start: jax.Array  # (mu, lam) at the distance mode, held for the first warm-up sweeps
     rng_key: jax.Array
 
 
@@ -117,7 +118,7 @@ class ReSCAMGibbs(MCMCKernel):
         else:
             keys = jax.random.split(k_lists, data.words.shape[0])
             lists = jax.vmap(self._init_list, in_axes=(0, _list_axes(), None))(keys, data, hyper)
-        return ReSCAMGibbsState(jnp.zeros((), jnp.int32), *lists, k_state)
+        return ReSCAMGibbsState(jnp.zeros((), jnp.int32), *lists, k_state)  # lists: 6 per-list fields
 
     def _init_list(self, key, data: Data, hyper: Hyper):
         """C, z and kappa from their priors, pi from the distance-only conditional at the distance
@@ -127,8 +128,10 @@ class ReSCAMGibbs(MCMCKernel):
         n, s, v = data.words.shape[0], hyper.s_max, hyper.vocab_size
         u = jax.random.uniform
         f32 = jnp.float32
+        mode_mu, mode_sd = distance_mode(data, hyper.e)
+        start = jnp.stack([mode_mu, 1.0 / mode_sd**2]).astype(f32)
         sites = {
-            "mu": jnp.zeros((), f32), "lam": jnp.ones((), f32), "nu": jnp.zeros(s, f32),
+            "mu": start[0], "lam": start[1], "nu": jnp.zeros(s, f32),
             "kappa": hyper.kappa_prior().sample(k[3], (s,)).astype(f32),
             "phi": jnp.full((s, v), 1.0 / v, f32), "psi": jnp.full(v, 1.0 / v, f32),
             "C": hyper.partition_prior(n).sample(k[0]).astype(jnp.int32),
@@ -137,7 +140,7 @@ class ReSCAMGibbs(MCMCKernel):
         }
         step0 = jnp.log(f32(hyper.cfg.inference.kappa_init_step))
         no_joint = jnp.array(jnp.nan, f32)  # not a draw of the chain yet
-        return sites, step0, jnp.zeros((), f32), no_joint, _occupied(sites, hyper)
+        return sites, step0, jnp.zeros((), f32), no_joint, _occupied(sites, hyper), start
 
     # ---- sample -----------------------------------------------------------------------------
     def sample(self, state, model_args, model_kwargs):
@@ -148,20 +151,31 @@ class ReSCAMGibbs(MCMCKernel):
 
     def _sample_chain(self, state: ReSCAMGibbsState, data: Data, hyper: Hyper):
         key, k_sweep = jax.random.split(state.rng_key)
-        args = (state.sites, state.log_step, state.i, data, hyper)
+        args = (state.sites, state.log_step, state.distance_start, state.i, data, hyper)
         if data.words.ndim == 2:
             out = self._sweep(k_sweep, *args)
         else:
             keys = jax.random.split(k_sweep, data.words.shape[0])
-            out = jax.vmap(self._sweep, in_axes=(0, 0, 0, None, _list_axes(), None))(keys, *args)
-        return ReSCAMGibbsState(state.i + 1, *out, key)
+            out = jax.vmap(self._sweep, in_axes=(0, 0, 0, 0, None, _list_axes(), None))(keys, *args)
+        return ReSCAMGibbsState(state.i + 1, *out, state.distance_start, key)
 
-    def _sweep(self, key, sites, log_step, i, data: Data, hyper: Hyper):
+    def _sweep(self, key, sites, log_step, start, i, data: Data, hyper: Hyper):
         k1, k2 = jax.random.split(key)
         sites, info = update_parameters(k1, data, sites, hyper, jnp.exp(log_step))
+        sites = self._hold_distance(sites, start, i, hyper)
         sites = update_discrete(k2, data, sites, hyper)
         log_step = self._adapt(log_step, info.accept_prob, i, hyper)
         return sites, log_step, info.accept_prob, self._log_joint(data, hyper, sites), _occupied(sites, hyper)
+
+    def _hold_distance(self, sites, start, i, hyper: Hyper):
+        """During the first ``warmup_fixed_distance_sweeps`` warm-up sweeps, (mu, lam) stay at the
+        distance mode instead of their conditional draw, so the references, concepts and angles
+        settle where the reference distances are tight. Without it about 1 chain in 10 at J = 20
+        fell into a mode where mu, lam describe distractors (mu ~ 1.8, reference accuracy 0.1) and
+        never left. Warm-up draws are discarded; afterwards every sweep is the exact Gibbs sweep."""
+        n_fixed = min(hyper.cfg.inference.warmup_fixed_distance_sweeps, self._num_warmup)
+        hold = i < n_fixed
+        return dict(sites, mu=jnp.where(hold, start[0], sites["mu"]), lam=jnp.where(hold, start[1], sites["lam"]))
 
     def _adapt(self, log_step, accept_prob, i, hyper: Hyper):
         """Robbins-Monro on the log step during warm-up only (afterwards the chain is a fixed kernel)."""

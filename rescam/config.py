@@ -168,6 +168,7 @@ class InferenceSettings(_Strict):
     kappa_mh_steps: Annotated[int, Field(ge=1, le=100)] = 5
     kappa_target_accept: Annotated[float, Field(gt=0, lt=1)] = 0.44
     kappa_init_step: PosFloat = 0.3
+    warmup_fixed_distance_sweeps: Annotated[int, Field(ge=0)] = 10  # see ReSCAMGibbs._hold_distance
     seed: Annotated[int, Field(ge=0)] = 0
 
 

@@ -172,3 +172,12 @@ def test_chains_start_from_the_distance_mode():
     assert abs(float(mu) - 1.0) < 0.25 and 0.1 < float(sd) < 0.35
     pi = np.asarray(draw_initial_reference(jax.random.PRNGKey(0), data, 5.0))
     assert (pi == a.true_reference).mean() > 0.3  # chance is 0.05
+
+
+def test_kernel_docstring_example_runs():
+    import doctest
+
+    import rescam.inference.kernel as kernel_module
+
+    result = doctest.testmod(kernel_module, optionflags=doctest.ELLIPSIS)
+    assert result.attempted >= 6 and result.failed == 0
