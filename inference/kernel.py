@@ -7,11 +7,15 @@ One ``sample`` call is one sweep of paper section 3.3.2 over every latent of eq.
 3. nu_s (eq. 5) by its von Mises conditional given kappa_s;
 4. kappa_s (eq. 6) by random-walk Metropolis-Hastings on log kappa, step size adapted to
    ``kappa_target_accept`` during warm-up (Robbins-Monro) and frozen afterwards;
-5. C_n (eq. 8) by sequential CRP Gibbs, with pi_n (eq. 7) and z_n (eq. 13) summed out;
-6. pi_n and z_n given C_n.
+5. nu_s again, by an independence MH move with pi summed out (lets a concept change direction);
+6. C_n (eq. 8) by sequential CRP Gibbs, with pi_n (eq. 7) and z_n (eq. 13) summed out;
+7. pi_n and z_n given C_n.
 
 The parameters come first so that ``init`` only draws the discrete latents (and kappa) from their
-priors: it compiles in a fraction of the time a full sweep takes.
+priors: it compiles in a fraction of the time a full sweep takes. Chains start with pi drawn from
+the distance-only conditional at the distance mode, and (mu, lam) are held at that mode for the
+first ``warmup_fixed_distance_sweeps`` warm-up sweeps; both only shape the start, so the sampled
+chain after warm-up is the exact sweep above.
 
 The data are read from the model's keyword arguments, so ``numpyro.infer.MCMC`` runs it like any
 kernel. When ``w`` is [L, N, T] (L candidate word-sequence lists of Algorithm 1, one shared set of
