@@ -22,10 +22,11 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 from jax import lax
-from jax.scipy.special import logsumexp
+from jax.scipy.special import i0e, logsumexp
 from numpyro.distributions import VonMises
 
 from rescam.models.distributions import (
+    LOG_2PI,
     inverse_cdf_categorical,
     log_i0,
     normal_logpdf,
@@ -73,11 +74,15 @@ def concept_angle_loglik(data: Data, rest, c, kappa, angles):
 
     ``angles`` [M, S] -> [M, S]: each scene is scored at the angle of its own concept C_n."""
     a_n = angles[:, c]  # [M, N]
-    per_scene = logsumexp(rest + von_mises_logpdf(data.angle, a_n[..., None], kappa[c][:, None]), axis=-1)
+    k_n = kappa[c]
+    # von_mises_logpdf with its normaliser taken once per scene, not per (angle, candidate)
+    log_norm = LOG_2PI + jnp.log(i0e(k_n))
+    cos_term = k_n[:, None] * (jnp.cos(data.angle - a_n[..., None]) - 1.0)  # [M, N, J]
+    per_scene = logsumexp(rest + cos_term, axis=-1) - log_norm
     return per_scene @ jax.nn.one_hot(c, angles.shape[1], dtype=per_scene.dtype)
 
 
-def nu_collapsed_mh(key, data: Data, sites: dict, hyper: Hyper, grid: int = 72):
+def nu_collapsed_mh(key, data: Data, sites: dict, hyper: Hyper, grid: int = 36):
     """Independence Metropolis-Hastings on every nu_s with pi summed out (eqs. 2, 5, 7).
 
     The proposal is piecewise uniform over ``grid`` cells of the circle, each cell weighted by the
