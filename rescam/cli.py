@@ -71,16 +71,17 @@ def learn(
 
 def _print_summary(m: dict, paths: dict) -> None:
     rows = [("ARI", m.get("ari")), ("reference accuracy", m.get("reference_accuracy")),
-            ("PAR", m.get("par")), ("concepts", m["n_concepts"])]
+            ("PAR", m.get("par")), ("PAR of the true model", m.get("par_oracle")),
+            ("concepts", m["n_concepts"])]
     for name, value in rows:
         if value is not None:
-            typer.echo(f"{name:>20}: {value:.3f}" if isinstance(value, float) else f"{name:>20}: {value}")
+            typer.echo(f"{name:>21}: {value:.3f}" if isinstance(value, float) else f"{name:>21}: {value}")
     angles = ", ".join(f"{w} {a:.0f} deg" for w, a in zip(m["location_words"], m["mean_angles_deg"]))
-    typer.echo(f"{'learned words':>20}: {angles}")
-    typer.echo(f"{'distance mean':>20}: {m['mu']:.3f} m")
-    typer.echo(f"{'seconds':>20}: {m['seconds']:.1f}")
-    typer.echo(f"{'figure':>20}: {paths['figure']}")
-    typer.echo(f"{'metrics':>20}: {paths['metrics']}")
+    typer.echo(f"{'learned words':>21}: {angles}")
+    typer.echo(f"{'distance mean':>21}: {m['mu']:.3f} m")
+    typer.echo(f"{'seconds':>21}: {m['seconds']:.1f}")
+    typer.echo(f"{'figure':>21}: {paths['figure']}")
+    typer.echo(f"{'metrics':>21}: {paths['metrics']}")
 
 
 @app.command()
