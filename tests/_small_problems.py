@@ -38,6 +38,17 @@ def small_config(**overrides):
     return load_config(overrides=dict(overrides))
 
 
+def partition_hyper(family: str, s_max: int, vocab_size: int, alpha: float, concentration: float, **extra):
+    """Hyper of a small problem with the ``crp`` (``alpha``) or ``dirichlet`` (``concentration``)
+    partition prior; ``extra`` are further dotted config overrides."""
+    over = {"model.s_max": s_max, "priors.partition.family": family, **extra}
+    if family == "crp":
+        over["priors.partition.alpha"] = alpha
+    else:
+        over["priors.partition.concentration"] = concentration
+    return Hyper(small_config(**over), vocab_size)
+
+
 def full_masks(n: int, j: int, t: int):
     return jnp.ones((n, j), bool), jnp.ones((n, t), bool)
 

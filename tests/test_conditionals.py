@@ -33,7 +33,7 @@ from rescam.config import VonMisesPrior  # noqa: E402
 from rescam.inference import conditionals as cond  # noqa: E402
 from rescam.models.rescam import Hyper  # noqa: E402
 
-from _small_problems import LATENTS, chi2_gof, log_joint, small_config  # noqa: E402
+from _small_problems import LATENTS, chi2_gof, log_joint, partition_hyper  # noqa: E402
 
 N, J, T, V, S = 5, 3, 3, 4, 3
 E_MAX = 5.0
@@ -47,12 +47,8 @@ CHUNK = 256  # fixed batch of the vmapped log joint, so it compiles once per Hyp
 # fixtures
 # ------------------------------------------------------------------------------------------------
 def _hyper(family: str) -> Hyper:
-    over = {"model.s_max": S, "model.distractor_max_distance": E_MAX, "priors.partition.family": family}
-    if family == "crp":
-        over["priors.partition.alpha"] = 1.3
-    else:
-        over["priors.partition.concentration"] = 0.7
-    return Hyper(small_config(**over), V)
+    return partition_hyper(family, S, V, alpha=1.3, concentration=0.7,
+                           **{"model.distractor_max_distance": E_MAX})
 
 
 @pytest.fixture(scope="module")

@@ -47,7 +47,7 @@ from _small_problems import (  # noqa: E402
     enumerate_labellings,
     labelling_index,
     log_joint,
-    small_config,
+    partition_hyper,
 )
 
 N, S, J, T, V = 4, 3, 2, 2, 3
@@ -57,12 +57,7 @@ LEVEL = 1e-3
 
 
 def _hyper(family: str) -> Hyper:
-    over = {"model.s_max": S, "priors.partition.family": family}
-    if family == "crp":
-        over["priors.partition.alpha"] = 1.0
-    else:
-        over["priors.partition.concentration"] = 0.5
-    return Hyper(small_config(**over), V)
+    return partition_hyper(family, S, V, alpha=1.0, concentration=0.5)
 
 
 @pytest.fixture(scope="module")
