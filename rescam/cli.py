@@ -110,5 +110,37 @@ def show_config(
         _fail(err)
 
 
+
+_LATTICE_FORMATS = {".slf": "slf", ".lat": "slf", ".htk": "slf", ".fst": "fst", ".txt": "fst"}
+
+
+@app.command()
+def lattice(
+    file: Path = typer.Argument(..., help="Lattice file: HTK SLF (.slf/.lat/.htk) or OpenFst text (.fst/.txt)."),
+    n: int = typer.Option(10, "--n", help="How many best paths to print."),
+    acoustic_scale: float = typer.Option(1.0, help="Weight of the acoustic log score."),
+    lm_scale: float = typer.Option(1.0, help="Weight of the language-model log score."),
+    format: str = typer.Option("auto", "--format", help="auto (by extension), slf or fst."),
+):
+    """Print the N-best paths of a lattice file: rank, log score, labels."""
+    from rescam.lexicon.openfst import read_fst_text
+    from rescam.lexicon.slf import read_slf
+
+    try:
+        fmt = format if format != "auto" else _LATTICE_FORMATS.get(file.suffix.lower())
+        if fmt not in ("slf", "fst"):
+            raise ValueError(f"--format: {format!r} is not auto, slf or fst" if format != "auto" else
+                             f"{file}: cannot tell the format from the extension {file.suffix!r}; "
+                             "give --format slf or --format fst")
+        if n < 1:
+            raise ValueError(f"--n: must be >= 1, got {n}")
+        lat = (read_slf if fmt == "slf" else read_fst_text)(file)
+        best = lat.nbest(n, acoustic_scale=acoustic_scale, lm_scale=lm_scale)
+    except _USER_ERRORS as err:
+        _fail(err)
+    for rank, (labels, score) in enumerate(best, start=1):
+        typer.echo(f"{rank:>3}  {score:12.4f}  {' '.join(labels) if labels else '(empty)'}")
+
+
 if __name__ == "__main__":  # pragma: no cover
     app()

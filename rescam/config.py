@@ -179,11 +179,76 @@ class EstimateSettings(_Strict):
     partition: Literal["vi", "dahl"] = "vi"
 
 
+class RecognizerSettings(_Strict):
+    """The simulated phoneme recognizer (rescam.lexicon.recognizer; docs/recognition.md).
+
+    ``per`` is the expected (S + D + I) / N of the 1-best phoneme sequence; ``density`` the expected
+    number of competing arcs per lattice slot (1 = a single path)."""
+
+    per: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = 0.20
+    density: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 1.5
+    insertion_share: Annotated[float, Field(ge=0, le=1)] = 0.2
+    deletion_share: Annotated[float, Field(ge=0, le=1)] = 0.2
+    correct_in_competitors: Annotated[float, Field(ge=0, le=1)] = 0.7
+    best_cost_mean: PosFloat = 0.5
+    margin_mean: PosFloat = 2.0
+    correct_margin_mean: PosFloat = 1.0
+    min_margin: PosFloat = 0.1
+    seed_offset: Annotated[int, Field(ge=0)] = 1000  # recognizer streams: inference.seed + seed_offset
+
+    @model_validator(mode="after")
+    def _shares(self) -> "RecognizerSettings":
+        if self.insertion_share + self.deletion_share > 1:
+            raise ValueError("insertion_share + deletion_share must be <= 1 (the rest are substitutions)")
+        return self
+
+
+class RecognitionSettings(_Strict):
+    """Recognition with a language model (rescam.lexicon.recognition, paper Sec. 3.3.1 and 3.3.4):
+    paths rank by acoustic_scale * ac + lm_scale * lm + word_insertion_penalty per word."""
+
+    acoustic_scale: PosFloat = 1.0
+    lm_scale: NonNegFloat = 1.0
+    word_insertion_penalty: Real = 0.0
+    n_best: Annotated[int, Field(ge=1, le=1000)] = 10
+    lm_order: Annotated[int, Field(ge=1, le=6)] = 3          # Table 8: class 3-gram
+    smoothing: Literal["kneser_ney", "witten_bell"] = "kneser_ney"
+    discount: Annotated[float, Field(gt=0, le=1)] = 0.75    # Kneser-Ney absolute discount
+    emission_alpha: PosFloat = 0.1                           # class LM: added count per class member
+
+
+class SegmentationSettings(_Strict):
+    """Unsupervised word segmentation on lattices (rescam.lexicon.segmenter; docs/segmentation.md).
+
+    Hierarchical Pitman-Yor word bigram over a Pitman-Yor unit bigram spelling model with a
+    Poisson length prior; K independent chains give the K lists (Table 8: 10)."""
+
+    lists: Annotated[int, Field(ge=1, le=100)] = 10
+    units: Literal["syllable", "phoneme"] = "syllable"   # Sec. 3.3.1: syllable lattices
+    max_units: Annotated[int, Field(ge=1, le=32)] = 8
+    max_paths: Annotated[int, Field(ge=1)] = 64
+    acoustic_scale: PosFloat = 1.0
+    sweeps: Annotated[int, Field(ge=1)] = 100
+    warm_sweeps: Annotated[int, Field(ge=0)] = 10
+    anneal_sweeps: Annotated[int, Field(ge=0)] = 0
+    anneal_start: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 2.0
+    resample_hyper: bool = True
+    discount_prior: tuple[PosFloat, PosFloat] = (1.0, 1.0)
+    strength_prior: tuple[PosFloat, PosFloat] = (1.0, 1.0)
+    length_mean: PosFloat = 2.0
+    length_prior: tuple[PosFloat, PosFloat] = (2.0, 1.0)
+    eos_base: Annotated[float, Field(gt=0, lt=1)] = 0.1
+    type_moves: Annotated[int, Field(ge=0)] = 0            # split/merge proposals per sweep (0: off)
+
+
 class RescamConfig(_Strict):
     model: ModelSettings = ModelSettings()
     priors: Priors = Priors()
     inference: InferenceSettings = InferenceSettings()
     estimate: EstimateSettings = EstimateSettings()
+    recognizer: RecognizerSettings = RecognizerSettings()
+    recognition: RecognitionSettings = RecognitionSettings()
+    segmentation: SegmentationSettings = SegmentationSettings()
 
 
 def _format_error(err: ValidationError, source: str) -> str:

@@ -1,0 +1,188 @@
+"""Blocked Gibbs sweep: forward filtering - backward sampling of each utterance's path and words.
+
+For one utterance the candidate words are the *segments* of its lattice (``segments.py``): a
+segment ``s`` spans nodes ``start[s] -> end[s]`` of the topologically numbered lattice, spells
+word ``word[s]`` and carries the log-summed acoustic score ``ac[s]`` of the lattice paths that
+spell it.  With the utterance's own counts removed from the language model, the conditional
+distribution of (path, segmentation) is
+
+    p(s_1 .. s_m) ∝ prod_i exp(ac[s_i]) p(w(s_i) | w(s_{i-1})) * p(EOS | w(s_m)),
+
+and the forward variable of a segment is
+
+    alpha[s] = ac[s] + log sum_{s' ending at start[s]} exp(alpha[s']) p(w(s) | w(s')),
+
+computed with an exact log-add (max shift, then a sum of exponentials).  latticelm's own
+forward pass takes a max here, which samples from a different distribution; the two-path test
+in ``tests/test_segmentation.py`` tells the two apart.  Backward sampling draws the last
+segment in proportion to ``alpha[s] p(EOS | w(s))`` and each predecessor in proportion to
+``alpha[s'] p(w(s) | w(s'))``.  ``inv_temp < 1`` flattens the target (annealing).
+
+As in NPYLM (Mochihashi et al. 2009) and latticelm, the words inside the utterance being
+sampled do not see each other's counts during the forward pass.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from rescam.lexicon.pitman_yor import BOS, EOS, add_bigram, base_word, p_bigram, p_unigram, remove_bigram
+
+
+@njit(cache=True)
+def _sample_log(weights, n):
+    """Index drawn in proportion to exp(weights[:n])."""
+    m = weights[0]
+    for i in range(1, n):
+        if weights[i] > m:
+            m = weights[i]
+    tot = 0.0
+    for i in range(n):
+        tot += np.exp(weights[i] - m)
+    r = np.random.random() * tot
+    for i in range(n):
+        r -= np.exp(weights[i] - m)
+        if r < 0.0:
+            return i
+    return n - 1
+
+
+@njit(cache=True)
+def forward(st, n_nodes, seg_start, seg_word, seg_ac, out_ptr, in_ptr, in_idx, inv_temp, alpha, p1):
+    """Fill alpha[s] for the utterance's segments (indices local to the utterance); return log Z.
+
+    ``out_ptr[u]:out_ptr[u+1]`` are the segments starting at node u (segments are sorted by
+    start), ``in_idx[in_ptr[v]:in_ptr[v+1]]`` those ending at v.  ``p1[s]`` receives the
+    unigram probability of segment s's word (reused by the backward pass).
+    """
+    n_seg = len(seg_word)
+    for s in range(n_seg):
+        w = seg_word[s]
+        p1[s] = p_unigram(st, w, base_word(st, w))
+    for u in range(n_nodes - 1):
+        a, b = in_ptr[u], in_ptr[u + 1]
+        if u == 0:
+            m = 0.0
+        else:
+            if a == b:
+                continue
+            m = -np.inf
+            for k in range(a, b):
+                if alpha[in_idx[k]] > m:
+                    m = alpha[in_idx[k]]
+            if m == -np.inf:
+                for s in range(out_ptr[u], out_ptr[u + 1]):
+                    alpha[s] = -np.inf
+                continue
+        for s in range(out_ptr[u], out_ptr[u + 1]):
+            w = seg_word[s]
+            acc = 0.0
+            if u == 0:
+                pb = p_bigram(st, BOS, w, p1[s])
+                acc = pb if inv_temp == 1.0 else pb ** inv_temp
+            else:
+                for k in range(a, b):
+                    j = in_idx[k]
+                    pb = p_bigram(st, seg_word[j], w, p1[s])
+                    if inv_temp != 1.0:
+                        pb = pb ** inv_temp
+                    acc += np.exp(alpha[j] - m) * pb
+            alpha[s] = inv_temp * seg_ac[s] + m + np.log(acc)
+    # end node
+    p_eos = p_unigram(st, EOS, base_word(st, EOS))
+    v = n_nodes - 1
+    m = -np.inf
+    for k in range(in_ptr[v], in_ptr[v + 1]):
+        if alpha[in_idx[k]] > m:
+            m = alpha[in_idx[k]]
+    acc = 0.0
+    for k in range(in_ptr[v], in_ptr[v + 1]):
+        j = in_idx[k]
+        acc += np.exp(alpha[j] - m + inv_temp * np.log(p_bigram(st, seg_word[j], EOS, p_eos)))
+    return m + np.log(acc)
+
+
+@njit(cache=True)
+def backward_sample(st, n_nodes, seg_start, seg_word, in_ptr, in_idx, inv_temp, alpha, p1, out_segs, weights):
+    """Draw a path by backward sampling; write its segments (first to last) to out_segs.
+
+    Returns the number of segments.  ``weights`` is scratch of at least max in-degree length.
+    """
+    v = n_nodes - 1
+    a, b = in_ptr[v], in_ptr[v + 1]
+    p_eos = p_unigram(st, EOS, base_word(st, EOS))
+    for k in range(a, b):
+        j = in_idx[k]
+        weights[k - a] = alpha[j] + inv_temp * np.log(p_bigram(st, seg_word[j], EOS, p_eos))
+    cur = in_idx[a + _sample_log(weights, b - a)]
+    n = 0
+    out_segs[n] = cur
+    n += 1
+    while seg_start[cur] != 0:
+        u = seg_start[cur]
+        a, b = in_ptr[u], in_ptr[u + 1]
+        w = seg_word[cur]
+        for k in range(a, b):
+            j = in_idx[k]
+            weights[k - a] = alpha[j] + inv_temp * np.log(p_bigram(st, seg_word[j], w, p1[cur]))
+        cur = in_idx[a + _sample_log(weights, b - a)]
+        out_segs[n] = cur
+        n += 1
+    # reverse into path order
+    for i in range(n // 2):
+        t = out_segs[i]
+        out_segs[i] = out_segs[n - 1 - i]
+        out_segs[n - 1 - i] = t
+    return n
+
+
+@njit(cache=True)
+def remove_path(st, words, n):
+    h = BOS
+    for i in range(n):
+        remove_bigram(st, h, words[i])
+        h = words[i]
+    remove_bigram(st, h, EOS)
+
+
+@njit(cache=True)
+def add_path(st, words, n):
+    h = BOS
+    for i in range(n):
+        add_bigram(st, h, words[i])
+        h = words[i]
+    add_bigram(st, h, EOS)
+
+
+@njit(cache=True)
+def sweep(st, order, n_nodes, seg_off, node_off, seg_start, seg_word, seg_ac, out_ptr, in_ptr, in_idx,
+          path_seg, path_words, path_len, inv_temp, scratch_alpha, scratch_p1, scratch_w):
+    """One blocked-Gibbs sweep over the utterances in ``order``; returns the summed log Z.
+
+    Per utterance n: remove its current words (``path_len[n] = 0`` means none yet), run the
+    forward pass, sample a path, add its words back.  ``path_seg`` stores the chosen segments'
+    global indices, ``path_words`` their word ids.
+    """
+    total = 0.0
+    for n in order:
+        if path_len[n] > 0:
+            remove_path(st, path_words[n], path_len[n])
+        s0, s1 = seg_off[n], seg_off[n + 1]
+        v0, v1 = node_off[n], node_off[n + 1]
+        nn = n_nodes[n]
+        # in_ptr / out_ptr of utterance n hold n_nodes + 1 entries starting at v0 + n
+        op = out_ptr[v0 + n: v1 + n + 1]
+        ip = in_ptr[v0 + n: v1 + n + 1]
+        alpha = scratch_alpha[: s1 - s0]
+        p1 = scratch_p1[: s1 - s0]
+        total += forward(st, nn, seg_start[s0:s1], seg_word[s0:s1], seg_ac[s0:s1], op, ip, in_idx[s0:s1],
+                         inv_temp, alpha, p1)
+        m = backward_sample(st, nn, seg_start[s0:s1], seg_word[s0:s1], ip, in_idx[s0:s1], inv_temp,
+                            alpha, p1, path_seg[n], scratch_w)
+        for i in range(m):
+            path_words[n, i] = seg_word[s0 + path_seg[n, i]]
+            path_seg[n, i] += s0
+        path_len[n] = m
+        add_path(st, path_words[n], m)
+    return total
