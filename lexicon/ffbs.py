@@ -27,7 +27,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from rescam.lexicon.pitman_yor import BOS, EOS, add_bigram, base_word, p_bigram, p_unigram, remove_bigram
+from rescam.lexicon.pitman_yor import (BOS, EMPTY, EOS, add_bigram, base_word, find_entry, p_bigram, p_unigram,
+                                       remove_bigram)
 
 
 @njit(cache=True)
@@ -49,45 +50,88 @@ def _sample_log(weights, n):
 
 
 @njit(cache=True)
+def _bigram_parts(st, h):
+    """p(w | h) = (A_hw + B_h p1(w)) with A_hw = (c_hw - d t_hw) / (theta + c_h): returns
+    (B_h, 1 / (theta + c_h))."""
+    den = st.theta[0] + st.ctx_c[h]
+    return (st.theta[0] + st.d[0] * st.ctx_t[h]) / den, 1.0 / den
+
+
+@njit(cache=True)
+def _a_raw(st, h, w):
+    """c_hw - d t_hw, or 0 when the bigram has no customers (no hash probe needed then)."""
+    if st.ctx_c[h] == 0 or st.w_c[w] == 0:
+        return 0.0
+    e = find_entry(st, h, w)
+    if e == EMPTY:
+        return 0.0
+    return st.e_c[e] - st.d[0] * st.e_t[e]
+
+
+@njit(cache=True)
 def forward(st, n_nodes, seg_start, seg_word, seg_ac, out_ptr, in_ptr, in_idx, inv_temp, alpha, p1):
     """Fill alpha[s] for the utterance's segments (indices local to the utterance); return log Z.
 
     ``out_ptr[u]:out_ptr[u+1]`` are the segments starting at node u (segments are sorted by
     start), ``in_idx[in_ptr[v]:in_ptr[v+1]]`` those ending at v.  ``p1[s]`` receives the
-    unigram probability of segment s's word (reused by the backward pass).
+    unigram probability of segment s's word (reused by the backward pass).  The bigram
+    probability is split as A_hw + B_h p1(w) (Pitman-Yor predictive) so that the B part is
+    summed once per node and only contexts with customers need a count look-up.
     """
     n_seg = len(seg_word)
     for s in range(n_seg):
         w = seg_word[s]
         p1[s] = p_unigram(st, w, base_word(st, w))
+    max_in = 1
+    for v in range(n_nodes):
+        if in_ptr[v + 1] - in_ptr[v] > max_in:
+            max_in = in_ptr[v + 1] - in_ptr[v]
+    ew = np.empty(max_in)          # exp(alpha_j - m) / (theta + c_h) of active contexts
+    eh = np.empty(max_in, np.int64)
     for u in range(n_nodes - 1):
         a, b = in_ptr[u], in_ptr[u + 1]
         if u == 0:
             m = 0.0
+            n_act = 1
+            bsum, inv = _bigram_parts(st, BOS)
+            ew[0] = inv
+            eh[0] = BOS
         else:
-            if a == b:
-                continue
             m = -np.inf
             for k in range(a, b):
                 if alpha[in_idx[k]] > m:
                     m = alpha[in_idx[k]]
-            if m == -np.inf:
+            if m == -np.inf:                 # no segment reaches u (e.g. the beam dropped them)
                 for s in range(out_ptr[u], out_ptr[u + 1]):
                     alpha[s] = -np.inf
                 continue
+            bsum = 0.0
+            n_act = 0
+            for k in range(a, b):
+                j = in_idx[k]
+                h = seg_word[j]
+                e = np.exp(alpha[j] - m)
+                bh, inv = _bigram_parts(st, h)
+                bsum += e * bh
+                if st.ctx_c[h] > 0:
+                    ew[n_act] = e * inv
+                    eh[n_act] = h
+                    n_act += 1
         for s in range(out_ptr[u], out_ptr[u + 1]):
             w = seg_word[s]
-            acc = 0.0
-            if u == 0:
-                pb = p_bigram(st, BOS, w, p1[s])
-                acc = pb if inv_temp == 1.0 else pb ** inv_temp
-            else:
-                for k in range(a, b):
-                    j = in_idx[k]
-                    pb = p_bigram(st, seg_word[j], w, p1[s])
-                    if inv_temp != 1.0:
-                        pb = pb ** inv_temp
-                    acc += np.exp(alpha[j] - m) * pb
+            if inv_temp == 1.0:
+                acc = p1[s] * bsum
+                if st.w_c[w] > 0:
+                    for i in range(n_act):
+                        acc += ew[i] * _a_raw(st, eh[i], w)
+            else:                        # annealing: every pair's probability is tempered
+                acc = 0.0
+                if u == 0:
+                    acc = p_bigram(st, BOS, w, p1[s]) ** inv_temp
+                else:
+                    for k in range(a, b):
+                        j = in_idx[k]
+                        acc += np.exp(alpha[j] - m) * p_bigram(st, seg_word[j], w, p1[s]) ** inv_temp
             alpha[s] = inv_temp * seg_ac[s] + m + np.log(acc)
     # end node
     p_eos = p_unigram(st, EOS, base_word(st, EOS))

@@ -32,6 +32,7 @@ import numpy as np
 from rescam.lexicon import ffbs, pitman_yor
 from rescam.lexicon.lattice import Lattice
 from rescam.lexicon.segments import CorpusSegments, Vocabulary, corpus_segments, text_lattice
+from rescam.lexicon.type_moves import type_move_sweep
 
 
 @dataclass(frozen=True)
@@ -39,7 +40,7 @@ class SegmenterSettings:
     """Sampler settings (config section ``segmentation``)."""
 
     max_units: int = 8              # longest word, in units
-    max_paths: int = 64             # beam of partial paths per start node and depth
+    max_paths: int = 8              # beam of partial paths per start node and depth
     acoustic_scale: float = 1.0     # multiplies the lattice's acoustic log scores
     sweeps: int = 60                # sweeps of a cold start
     warm_sweeps: int = 10           # sweeps after set_corpus on a running sampler
@@ -51,6 +52,7 @@ class SegmenterSettings:
     length_mean: float = 2.0        # initial Poisson mean of (units - 1) of a new word
     length_prior: tuple[float, float] = (2.0, 1.0)     # Gamma(shape, rate) of that mean
     eos_base: float = 0.1           # G0(EOS)
+    type_moves: int = 0             # split/merge proposals after each sweep (lexicon/type_moves.py)
 
     def __post_init__(self) -> None:
         checks = {
@@ -60,7 +62,7 @@ class SegmenterSettings:
             "anneal_start": self.anneal_start >= 1.0, "length_mean": self.length_mean > 0,
             "eos_base": 0.0 < self.eos_base < 1.0,
             "discount_prior": min(self.discount_prior) > 0, "strength_prior": min(self.strength_prior) > 0,
-            "length_prior": min(self.length_prior) > 0,
+            "length_prior": min(self.length_prior) > 0, "type_moves": self.type_moves >= 0,
         }
         for name, ok in checks.items():
             if not ok:
@@ -208,6 +210,11 @@ class Segmenter:
         log_z = ffbs.sweep(ch.state, order, c.n_nodes, c.seg_off, c.node_off, c.seg_start, c.seg_word,
                            c.seg_ac, c.out_ptr, c.in_ptr, c.in_idx, ch.path_seg, ch.path_words,
                            ch.path_len, inv_temp, sa, sp, sw)
+        if self.settings.type_moves > 0:
+            # split/merge of whole word types: moves that one-utterance blocks cannot make
+            type_move_sweep(ch.state, c, ch.path_seg, ch.path_words, ch.path_len,
+                            n_proposals=self.settings.type_moves, max_units=self.settings.max_units,
+                            inv_temp=inv_temp)
         if self.settings.resample_hyper:
             s = self.settings
             prior = np.array([*s.discount_prior, *s.strength_prior], np.float64)

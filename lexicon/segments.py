@@ -120,7 +120,9 @@ def lattice_segments(lat: Lattice, vocab: Vocabulary, *, max_units: int, max_pat
     renum = _topological_renumbering(lat)
     src, dst = renum[lat.src], renum[lat.dst]
     lab_id = np.array([vocab.unit_id[lab] for lab in lat.labels], np.int64)
-    score = acoustic_scale * lat.ac + lat.lm
+    # Only acoustic scores count: the segmenter's word model takes the place of the
+    # recognition LM whose scores the lattice may carry in ``lm``.
+    score = acoustic_scale * lat.ac
     out: list[list[int]] = [[] for _ in range(lat.n_nodes)]
     for a in range(lat.n_arcs):
         out[int(src[a])].append(a)

@@ -142,5 +142,54 @@ def lattice(
         typer.echo(f"{rank:>3}  {score:12.4f}  {' '.join(labels) if labels else '(empty)'}")
 
 
+@app.command()
+def segment(
+    data: Path = typer.Option(..., help="Scene file (rescam-scenes/1 JSON); scenes may name lattice files."),
+    out: Path = typer.Option(..., help="Directory to write: list_KK.txt, lists.npz, segmentation.json, config.toml."),
+    lists: Optional[int] = typer.Option(None, help="K, the number of lists (default: segmentation.lists = 10)."),
+    config: Optional[Path] = typer.Option(None, help="TOML config (default: the paper's settings)."),
+    seed: Optional[int] = typer.Option(None, help="Random seed (default: inference.seed of the config)."),
+    sweeps: Optional[int] = typer.Option(None, help="Gibbs sweeps per list (default: segmentation.sweeps)."),
+    text: bool = typer.Option(False, "--text", help="Segment the 1-best transcripts (spaces removed), not lattices."),
+    progress: bool = typer.Option(True, help="Show a progress bar."),
+):
+    """Unsupervised word segmentation: K candidate word-sequence lists (Sec. 3.3.1).
+
+    Lattices come from the simulated recognizer unless the scenes name lattice files."""
+    import json
+    import time
+
+    from rescam.config import config_to_toml, load_config
+    from rescam.lexicon.pipeline import segment_scenes
+    from rescam.scenes import load_scenes
+
+    try:
+        overrides = {} if sweeps is None else {"segmentation.sweeps": sweeps}
+        if lists is not None:
+            overrides["segmentation.lists"] = lists
+        cfg = load_config(config, overrides)
+        scenes = load_scenes(data)
+        seed = cfg.inference.seed if seed is None else seed
+        t0 = time.perf_counter()
+        word_lists, seg = segment_scenes(scenes, cfg, seed=seed, text=text, base_dir=data.parent,
+                                         progress=progress)
+        seconds = time.perf_counter() - t0
+    except _USER_ERRORS as err:
+        _fail(err)
+    word_lists.write(out)
+    (out / "config.toml").write_text(config_to_toml(cfg))
+    summary = {
+        "data": str(data), "input": "text" if text else "lattices", "seed": seed, "lists": len(word_lists.words),
+        "utterances": len(word_lists.names), "sweeps": seg.chains[0].sweeps_done, "seconds": round(seconds, 3),
+        "segments": int(len(seg.corpus.seg_word)), "vocabulary": len(word_lists.vocab),
+        "hyperparameters": seg.hyperparameters(), "log_z_last": [ch.log_z[-1] for ch in seg.chains],
+    }
+    (out / "segmentation.json").write_text(json.dumps(summary, indent=2))
+    typer.echo(f"wrote {summary['lists']} lists of {summary['utterances']} utterances to {out} "
+               f"({summary['sweeps']} sweeps, {seconds:.1f} s)")
+    for k in range(min(3, len(word_lists.words))):
+        typer.echo(f"  list {k}: " + " | ".join(" ".join(u) for u in word_lists.words[k][:3]))
+
+
 if __name__ == "__main__":  # pragma: no cover
     app()

@@ -226,17 +226,20 @@ class SegmentationSettings(_Strict):
     lists: Annotated[int, Field(ge=1, le=100)] = 10
     units: Literal["syllable", "phoneme"] = "syllable"   # Sec. 3.3.1: syllable lattices
     max_units: Annotated[int, Field(ge=1, le=32)] = 8
-    max_paths: Annotated[int, Field(ge=1)] = 64
+    max_paths: Annotated[int, Field(ge=1)] = 8
     acoustic_scale: PosFloat = 1.0
     sweeps: Annotated[int, Field(ge=1)] = 100
     warm_sweeps: Annotated[int, Field(ge=0)] = 10
     anneal_sweeps: Annotated[int, Field(ge=0)] = 0
     anneal_start: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 2.0
     resample_hyper: bool = True
-    discount_prior: tuple[PosFloat, PosFloat] = (1.0, 1.0)
-    strength_prior: tuple[PosFloat, PosFloat] = (1.0, 1.0)
-    length_mean: PosFloat = 2.0
-    length_prior: tuple[PosFloat, PosFloat] = (2.0, 1.0)
+    discount_a: PosFloat = 1.0          # Beta(a, b) prior of every level's discount d
+    discount_b: PosFloat = 1.0
+    strength_shape: PosFloat = 1.0      # Gamma(shape, rate) prior of every level's strength theta
+    strength_rate: PosFloat = 1.0
+    length_mean: PosFloat = 2.0         # initial Poisson mean of (units - 1) of a new word
+    length_shape: PosFloat = 2.0        # Gamma(shape, rate) prior of that mean
+    length_rate: PosFloat = 1.0
     eos_base: Annotated[float, Field(gt=0, lt=1)] = 0.1
     type_moves: Annotated[int, Field(ge=0)] = 0            # split/merge proposals per sweep (0: off)
 
@@ -309,6 +312,8 @@ def load_config(path: str | Path | None = None, overrides: dict | None = None) -
 
 
 def _toml_value(v: Any) -> str:
+    if isinstance(v, (tuple, list)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):
