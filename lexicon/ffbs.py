@@ -49,7 +49,7 @@ def _sample_log(weights, n):
     return n - 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _bigram_parts(st, h):
     """p(w | h) = (A_hw + B_h p1(w)) with A_hw = (c_hw - d t_hw) / (theta + c_h): returns
     (B_h, 1 / (theta + c_h))."""
@@ -57,7 +57,7 @@ def _bigram_parts(st, h):
     return (st.theta[0] + st.d[0] * st.ctx_t[h]) / den, 1.0 / den
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _a_raw(st, h, w):
     """c_hw - d t_hw, or 0 when the bigram has no customers (no hash probe needed then)."""
     if st.ctx_c[h] == 0 or st.w_c[w] == 0:
@@ -86,8 +86,14 @@ def forward(st, n_nodes, seg_start, seg_word, seg_ac, out_ptr, in_ptr, in_idx, i
     for v in range(n_nodes):
         if in_ptr[v + 1] - in_ptr[v] > max_in:
             max_in = in_ptr[v + 1] - in_ptr[v]
-    ew = np.empty(max_in)          # exp(alpha_j - m) / (theta + c_h) of active contexts
+    max_out = 1
+    for v in range(n_nodes):
+        if out_ptr[v + 1] - out_ptr[v] > max_out:
+            max_out = out_ptr[v + 1] - out_ptr[v]
+    ew = np.empty(max_in)          # sum of exp(alpha_j - m) / (theta + c_h) per active context h
     eh = np.empty(max_in, np.int64)
+    cw = np.empty(max_out, np.int64)   # per node: words whose A part is computed, and its value
+    ca = np.empty(max_out)
     for u in range(n_nodes - 1):
         a, b = in_ptr[u], in_ptr[u + 1]
         if u == 0:
@@ -113,17 +119,33 @@ def forward(st, n_nodes, seg_start, seg_word, seg_ac, out_ptr, in_ptr, in_idx, i
                 e = np.exp(alpha[j] - m)
                 bh, inv = _bigram_parts(st, h)
                 bsum += e * bh
-                if st.ctx_c[h] > 0:
-                    ew[n_act] = e * inv
-                    eh[n_act] = h
-                    n_act += 1
+                if st.ctx_c[h] > 0:          # contexts with customers, merged by word
+                    i = 0
+                    while i < n_act and eh[i] != h:
+                        i += 1
+                    if i == n_act:
+                        ew[i] = 0.0
+                        eh[i] = h
+                        n_act += 1
+                    ew[i] += e * inv
+        n_cache = 0
         for s in range(out_ptr[u], out_ptr[u + 1]):
             w = seg_word[s]
             if inv_temp == 1.0:
                 acc = p1[s] * bsum
-                if st.w_c[w] > 0:
-                    for i in range(n_act):
-                        acc += ew[i] * _a_raw(st, eh[i], w)
+                if st.w_c[w] > 0 and n_act > 0:
+                    # the A part depends on w only: segments of one word to several end nodes share it
+                    i = 0
+                    while i < n_cache and cw[i] != w:
+                        i += 1
+                    if i == n_cache:
+                        a_sum = 0.0
+                        for r in range(n_act):
+                            a_sum += ew[r] * _a_raw(st, eh[r], w)
+                        cw[i] = w
+                        ca[i] = a_sum
+                        n_cache += 1
+                    acc += ca[i]
             else:                        # annealing: every pair's probability is tempered
                 acc = 0.0
                 if u == 0:

@@ -145,7 +145,7 @@ def grow(state: HPYState, w_off: np.ndarray, w_units: np.ndarray, *, min_free_ta
     return HPYState(**s)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _hash(key, mask):
     # splitmix64-style mixing so that h << 32 | w keys spread over the table
     x = np.uint64(key)
@@ -170,7 +170,7 @@ def _rehash(keys, slots, H_new):
     return nk, ns
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def find_entry(st, h, w):
     """Entry id of bigram (h, w), or EMPTY."""
     key = (h << 32) | w
@@ -262,13 +262,13 @@ def _unseat(st, head_arr, i, n_customers):
 
 
 # ---------------------------------------------------------------------------- predictive probabilities
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _py(c, t, C, T, d, theta, base):
     """Pitman-Yor predictive: (c - d t)/(theta + C) + (theta + d T)/(theta + C) * base."""
     return (c - d * t + (theta + d * T) * base) / (theta + C)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def p_unit(st, prev, u):
     """p(u | prev) of the spelling model (levels 2-3); prev = U is the word-boundary context."""
     U = len(st.u_c)
@@ -277,7 +277,7 @@ def p_unit(st, prev, u):
     return _py(st.b_c[i], st.b_t[i], st.bctx_c[prev], st.bctx_t[prev], st.d[2], st.theta[2], p3)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def log_poisson(k, lam):
     lp = -lam + k * np.log(lam)
     for j in range(2, k + 1):
@@ -285,7 +285,7 @@ def log_poisson(k, lam):
     return lp
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def base_word(st, w):
     """G0(w): the spelling model with its length prior (module docstring)."""
     if w == EOS:
@@ -301,12 +301,12 @@ def base_word(st, w):
     return p
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def p_unigram(st, w, g0):
     return _py(st.w_c[w], st.w_t[w], st.tot1[0], st.tot1[1], st.d[1], st.theta[1], g0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def p_bigram(st, h, w, p1):
     """p(w | h) given p1 = p_unigram(w)."""
     e = find_entry(st, h, w)
@@ -445,7 +445,7 @@ def _draw_d_theta(acc, prior):
 
 
 @njit(cache=True)
-def resample_hyper(st, prior, length_prior):
+def resample_hyper(st, prior, length_prior, resample_length=True):
     """Resample (d, theta) of each level by Teh's auxiliary variables, and lam by conjugacy.
 
     ``prior`` = (a_d, b_d, a_theta, b_theta) of Beta(d) and Gamma(theta);
@@ -479,6 +479,8 @@ def resample_hyper(st, prior, length_prior):
     for u in range(U):
         _aux_tables(st, st.u_head, u, st.d[3], acc)
     st.d[3], st.theta[3] = _draw_d_theta(acc, prior)
+    if not resample_length:
+        return
     # Poisson length of the words drawn from G0 (one per level-1 table)
     s = 0.0
     n = 0.0

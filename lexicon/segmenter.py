@@ -42,17 +42,18 @@ class SegmenterSettings:
     max_units: int = 8              # longest word, in units
     max_paths: int = 8              # beam of partial paths per start node and depth
     acoustic_scale: float = 1.0     # multiplies the lattice's acoustic log scores
-    sweeps: int = 60                # sweeps of a cold start
+    sweeps: int = 100               # sweeps of a cold start
     warm_sweeps: int = 10           # sweeps after set_corpus on a running sampler
     anneal_sweeps: int = 0          # first sweeps with a temperature falling to 1
-    anneal_start: float = 5.0       # temperature of the first annealed sweep
-    resample_hyper: bool = True     # Teh's auxiliary-variable draws of d, theta; conjugate lam
+    anneal_start: float = 2.0       # temperature of the first annealed sweep
+    resample_hyper: bool = True     # Teh's auxiliary-variable draws of d and theta per level
+    resample_length: bool = False   # conjugate draws of lam too (see docs/segmentation.md)
     discount_prior: tuple[float, float] = (1.0, 1.0)   # Beta(a, b) of each level's d
-    strength_prior: tuple[float, float] = (1.0, 1.0)   # Gamma(shape, rate) of each level's theta
-    length_mean: float = 2.0        # initial Poisson mean of (units - 1) of a new word
-    length_prior: tuple[float, float] = (2.0, 1.0)     # Gamma(shape, rate) of that mean
+    strength_prior: tuple[float, float] = (10.0, 1.0)  # Gamma(shape, rate) of each level's theta
+    length_mean: float = 3.0        # Poisson mean of (units - 1) of a new word
+    length_prior: tuple[float, float] = (50.0, 10.0)   # Gamma(shape, rate) of that mean
     eos_base: float = 0.1           # G0(EOS)
-    type_moves: int = 0             # split/merge proposals after each sweep (lexicon/type_moves.py)
+    type_moves: int = 20            # split/merge proposals after each sweep (lexicon/type_moves.py)
 
     def __post_init__(self) -> None:
         checks = {
@@ -164,9 +165,16 @@ class Segmenter:
                     pad = T - ch.path_words.shape[1]
                     ch.path_words = np.pad(ch.path_words, ((0, 0), (0, pad)))
                     ch.path_seg = np.pad(ch.path_seg, ((0, 0), (0, pad)))
+        self._bound = bound
         for ch in self.chains:
-            ch.state = pitman_yor.grow(ch.state, w_off, w_units, min_free_tables=4 * bound + 16,
-                                       min_free_entries=2 * bound)
+            self._ensure_capacity(ch)
+
+    def _ensure_capacity(self, ch: _Chain) -> None:
+        """Room for one more sweep: bigram entries are never freed (ids stay valid), so a sweep
+        may add up to one entry per token, plus as many again for the type moves."""
+        w_off, w_units = self.vocab.arrays()
+        ch.state = pitman_yor.grow(ch.state, w_off, w_units, min_free_tables=4 * self._bound + 16,
+                                   min_free_entries=2 * self._bound * (1 + self.settings.type_moves))
 
     # ------------------------------------------------------------------ sampling
     def _temperature(self, sweep: int) -> float:
@@ -204,6 +212,7 @@ class Segmenter:
 
     def _sweep(self, ch: _Chain, sa, sp, sw) -> float:
         c = self.corpus
+        self._ensure_capacity(ch)
         pitman_yor.seed_numba(int(ch.rng.integers(2**31 - 1)))
         order = ch.rng.permutation(c.n_utterances).astype(np.int64)
         inv_temp = 1.0 / self._temperature(ch.sweeps_done)
@@ -218,7 +227,8 @@ class Segmenter:
         if self.settings.resample_hyper:
             s = self.settings
             prior = np.array([*s.discount_prior, *s.strength_prior], np.float64)
-            pitman_yor.resample_hyper(ch.state, prior, np.asarray(s.length_prior, np.float64))
+            pitman_yor.resample_hyper(ch.state, prior, np.asarray(s.length_prior, np.float64),
+                                      s.resample_length)
         ch.sweeps_done += 1
         ch.log_z.append(float(log_z))
         return float(log_z)

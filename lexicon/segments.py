@@ -49,6 +49,7 @@ class Vocabulary:
             self.word_id[unit_ids] = w
             self._units.extend(unit_ids)
             self._off.append(len(self._units))
+            self._arrays = None
         return w
 
     def spell(self, w: int) -> str:
@@ -66,7 +67,9 @@ class Vocabulary:
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """(w_off, w_units): word w spells ``w_units[w_off[w]:w_off[w+1]]``."""
-        return np.asarray(self._off, np.int64), np.asarray(self._units, np.int64)
+        if getattr(self, "_arrays", None) is None:
+            self._arrays = (np.asarray(self._off, np.int64), np.asarray(self._units, np.int64))
+        return self._arrays
 
 
 @dataclass

@@ -232,16 +232,17 @@ class SegmentationSettings(_Strict):
     warm_sweeps: Annotated[int, Field(ge=0)] = 10
     anneal_sweeps: Annotated[int, Field(ge=0)] = 0
     anneal_start: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 2.0
-    resample_hyper: bool = True
+    resample_hyper: bool = True                 # d, theta of every level (Teh's auxiliary variables)
+    resample_length: bool = False               # lam too: off, see docs/segmentation.md
     discount_a: PosFloat = 1.0          # Beta(a, b) prior of every level's discount d
     discount_b: PosFloat = 1.0
-    strength_shape: PosFloat = 1.0      # Gamma(shape, rate) prior of every level's strength theta
-    strength_rate: PosFloat = 1.0
-    length_mean: PosFloat = 2.0         # initial Poisson mean of (units - 1) of a new word
-    length_shape: PosFloat = 2.0        # Gamma(shape, rate) prior of that mean
-    length_rate: PosFloat = 1.0
+    strength_shape: PosFloat = 10.0     # Gamma(shape, rate) prior of every level's strength theta
+    strength_rate: PosFloat = 1.0       # (mean 10: see docs/segmentation.md, 'priors')
+    length_mean: PosFloat = 3.0         # Poisson mean of (units - 1) of a new word
+    length_shape: PosFloat = 50.0       # Gamma(shape, rate) prior of that mean (mean 5, sd 0.7)
+    length_rate: PosFloat = 10.0
     eos_base: Annotated[float, Field(gt=0, lt=1)] = 0.1
-    type_moves: Annotated[int, Field(ge=0)] = 0            # split/merge proposals per sweep (0: off)
+    type_moves: Annotated[int, Field(ge=0)] = 20           # split/merge proposals per sweep (0: off)
 
 
 class RescamConfig(_Strict):
