@@ -106,7 +106,7 @@ def _jit_warmup():
 def part_a(args) -> str:
     names, phons, _ = corpus(1)
     syl = syllable_lattices(names, phons, 0.2, 1.5)
-    s = SegmenterSettings(resample_hyper=False)
+    s = SegmenterSettings(resample_hyper=False, type_moves=0)   # the reference has neither
     _jit_warmup()
     nb = Segmenter(UNITS, s, n_chains=1, seed=SEGMENTER_SEED)
     nb.set_corpus(syl)
@@ -203,10 +203,59 @@ def part_c(args) -> str:
             + table(["PER", "boundary F", "token F", "lexicon size"] + list(LOCATION_WORDS), rows) + "\n")
 
 
+def _coverage(seg) -> str:
+    lists = seg.lists()
+    cov = par_coverage(LOCATION_WORDS, [lists.lexicon(k) for k in range(len(lists.words))])
+    return " ".join(f"{cov[w]['n_lists']}" for w in LOCATION_WORDS)
+
+
+def part_d(args) -> str:
+    """Warm start: after a cold run, the utterances are recognised again with a word 3-gram built
+    from list 0 (what Algorithm 1 does next), and every chain continues from its state."""
+    from rescam.lexicon.ngram import KneserNeyLM
+    from rescam.lexicon.recognition import build_lexicon
+
+    names, phons, _ = corpus(1)
+    lats = SimulatedRecognizer(per=0.2, density=1.5).recognize_corpus(phons, names, seed=RECOGNIZER_SEED)
+    syl = [word_to_syllable_lattice(r.word_lattice, _LEXICON)
+           for r in recognize_corpus(lats, _LEXICON, _LM, n_best=1)]
+    seg = Segmenter(UNITS, SegmenterSettings(sweeps=args.quality_sweeps), n_chains=args.lists, seed=SEGMENTER_SEED)
+    seg.set_corpus(syl)
+    seg.run()
+    words = seg.lists().words[0]
+    lex_dict = build_lexicon(sorted({w for u in words for w in u}))
+    lexicon = Lexicon(lex_dict)
+    lm = KneserNeyLM.fit(words, order=3, vocab=tuple(lex_dict))
+    syl2 = [word_to_syllable_lattice(r.word_lattice, lexicon) for r in recognize_corpus(lats, lexicon, lm, n_best=1)]
+    cold = Segmenter(UNITS, SegmenterSettings(sweeps=args.quality_sweeps), n_chains=args.lists,
+                     seed=SEGMENTER_SEED + 1)
+    cold.set_corpus(syl2)
+    seg.set_corpus(syl2)
+    rows, done, zw, zc = [], 0, [], []
+    for cp in (1, 2, 5, 10, 20, 40):
+        zw.append(seg.run(cp - done))
+        zc.append(cold.run(cp - done))
+        done = cp
+        rows.append([cp, f"{np.mean(zw[-1][:, -1]):.1f}", f"{np.mean(zc[-1][:, -1]):.1f}",
+                     _coverage(seg), _coverage(cold)])
+        log(f"(d) {cp} sweeps after set_corpus")
+    z = np.concatenate(zw, axis=1).mean(axis=0)
+    tail = z[-10:]
+    within = next(i + 1 for i in range(len(z)) if abs(z[i] - tail.mean()) <= 2 * tail.std() + 1.0)
+    return (f"### (d) Warm start (76 utterances, PER 0.2, {args.lists} chains)\n\n"
+            "After a cold run of the default sweeps, the utterances are recognised again with a word "
+            "3-gram fitted to list 0 (Algorithm 1's next step). Warm chains continue from their state; cold "
+            "chains start afresh on the same new lattices. log Z: the summed log Z of the sweep, mean over "
+            "chains. Location words: lists with an entry of PAR >= 0.8 for mae ushiro migi hidari.\n\n"
+            + table(["sweeps after set_corpus", "warm log Z", "cold log Z", "warm: words", "cold: words"], rows)
+            + f"\n\nThe warm chains' log Z is within noise of its level over sweeps 31-40 (2 sd + 1 nat) "
+              f"after **{within}** sweep(s).\n")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
-    ap.add_argument("--parts", default="a,b,c")
+    ap.add_argument("--parts", default="a,b,c,d")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
     if args.quick:
@@ -216,7 +265,7 @@ def main(argv=None) -> int:
     else:
         args.ref_sweeps, args.numba_sweeps = 2, 10
         args.copies, args.densities, args.scale_sweeps = (1, 10), (1.0, 1.5, 2.5), 3
-        args.pers, args.lists, args.quality_sweeps = (0.0, 0.1, 0.2, 0.3), 10, 20
+        args.pers, args.lists, args.quality_sweeps = (0.0, 0.1, 0.2, 0.3), 10, 100
     out = args.out or Path(__file__).parent / "results" / ("segment-quick.md" if args.quick else "segment.md")
     parts = [p.strip() for p in args.parts.split(",")]
     head = (f"## Lattice word segmentation benchmark{' (--quick)' if args.quick else ''}\n\n"
@@ -228,7 +277,7 @@ def main(argv=None) -> int:
             f"recognizer seed {RECOGNIZER_SEED}, segmenter seed {SEGMENTER_SEED}.\n")
     sections = [head]
     print(head, flush=True)
-    for p, fn in (("a", part_a), ("b", part_b), ("c", part_c)):
+    for p, fn in (("a", part_a), ("b", part_b), ("c", part_c), ("d", part_d)):
         if p in parts:
             log(f"part ({p}) ...")
             sec = fn(args)

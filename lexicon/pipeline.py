@@ -87,7 +87,7 @@ def text_units(transcripts, units: str) -> list[tuple[str, ...]]:
 def settings_from_config(cfg) -> SegmenterSettings:
     s = cfg.segmentation
     return SegmenterSettings(
-        max_units=s.max_units, max_paths=s.max_paths, acoustic_scale=s.acoustic_scale, sweeps=s.sweeps,
+        max_units=s.max_units, max_paths=s.max_paths, acoustic_scale=s.acoustic_scale, lm_scale=s.lm_scale, sweeps=s.sweeps,
         warm_sweeps=s.warm_sweeps, anneal_sweeps=s.anneal_sweeps, anneal_start=s.anneal_start,
         resample_hyper=s.resample_hyper, resample_length=s.resample_length, discount_prior=(s.discount_a, s.discount_b),
         strength_prior=(s.strength_shape, s.strength_rate), length_mean=s.length_mean,

@@ -42,6 +42,7 @@ class SegmenterSettings:
     max_units: int = 8              # longest word, in units
     max_paths: int = 8              # beam of partial paths per start node and depth
     acoustic_scale: float = 1.0     # multiplies the lattice's acoustic log scores
+    lm_scale: float = 0.0           # multiplies the lattice's LM log scores (0: the segmenter's own LM only)
     sweeps: int = 100               # sweeps of a cold start
     warm_sweeps: int = 10           # sweeps after set_corpus on a running sampler
     anneal_sweeps: int = 0          # first sweeps with a temperature falling to 1
@@ -58,7 +59,7 @@ class SegmenterSettings:
     def __post_init__(self) -> None:
         checks = {
             "max_units": self.max_units >= 1, "max_paths": self.max_paths >= 1,
-            "acoustic_scale": self.acoustic_scale > 0, "sweeps": self.sweeps >= 1,
+            "acoustic_scale": self.acoustic_scale > 0, "lm_scale": self.lm_scale >= 0, "sweeps": self.sweeps >= 1,
             "warm_sweeps": self.warm_sweeps >= 0, "anneal_sweeps": self.anneal_sweeps >= 0,
             "anneal_start": self.anneal_start >= 1.0, "length_mean": self.length_mean > 0,
             "eos_base": 0.0 < self.eos_base < 1.0,
@@ -147,7 +148,7 @@ class Segmenter:
                              f"{self.corpus.n_utterances} utterances")
         s = self.settings
         self.corpus = corpus_segments(lattices, self.vocab, max_units=s.max_units, max_paths=s.max_paths,
-                                      acoustic_scale=s.acoustic_scale)
+                                      acoustic_scale=s.acoustic_scale, lm_scale=s.lm_scale)
         w_off, w_units = self.vocab.arrays()
         N = self.corpus.n_utterances
         bound = int(np.sum(self.corpus.longest) + N)          # tokens (words + EOS) of any state

@@ -113,7 +113,7 @@ def _topological_renumbering(lat: Lattice) -> np.ndarray:
 
 
 def lattice_segments(lat: Lattice, vocab: Vocabulary, *, max_units: int, max_paths: int,
-                     acoustic_scale: float = 1.0):
+                     acoustic_scale: float = 1.0, lm_scale: float = 0.0):
     """Segments of one lattice: arrays (start, end, word, ac) sorted by start, and n_nodes."""
     lat = lat.remove_epsilons()
     for a, lab in enumerate(lat.labels):
@@ -123,9 +123,9 @@ def lattice_segments(lat: Lattice, vocab: Vocabulary, *, max_units: int, max_pat
     renum = _topological_renumbering(lat)
     src, dst = renum[lat.src], renum[lat.dst]
     lab_id = np.array([vocab.unit_id[lab] for lab in lat.labels], np.int64)
-    # Only acoustic scores count: the segmenter's word model takes the place of the
-    # recognition LM whose scores the lattice may carry in ``lm``.
-    score = acoustic_scale * lat.ac
+    # By default only acoustic scores count: the segmenter's word model takes the place of the
+    # recognition LM whose scores the lattice may carry in ``lm`` (lm_scale > 0 keeps them).
+    score = acoustic_scale * lat.ac + lm_scale * lat.lm
     out: list[list[int]] = [[] for _ in range(lat.n_nodes)]
     for a in range(lat.n_arcs):
         out[int(src[a])].append(a)
@@ -160,15 +160,15 @@ def _longest_path(n: int, src: np.ndarray, dst: np.ndarray) -> int:
     return int(best[n - 1])
 
 
-def corpus_segments(lattices, vocab: Vocabulary, *, max_units: int = 8, max_paths: int = 64,
-                    acoustic_scale: float = 1.0) -> CorpusSegments:
+def corpus_segments(lattices, vocab: Vocabulary, *, max_units: int = 8, max_paths: int = 8,
+                    acoustic_scale: float = 1.0, lm_scale: float = 0.0) -> CorpusSegments:
     """Segment arrays of every lattice (interning new words into ``vocab``)."""
     if max_units < 1:
         raise ValueError(f"max_units must be >= 1, got {max_units}")
     if max_paths < 1:
         raise ValueError(f"max_paths must be >= 1, got {max_paths}")
     parts = [lattice_segments(lat, vocab, max_units=max_units, max_paths=max_paths,
-                              acoustic_scale=acoustic_scale) for lat in lattices]
+                              acoustic_scale=acoustic_scale, lm_scale=lm_scale) for lat in lattices]
     if not parts:
         raise ValueError("no utterances to segment")
     n_nodes = np.array([p[4] for p in parts], np.int64)

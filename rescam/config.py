@@ -228,6 +228,7 @@ class SegmentationSettings(_Strict):
     max_units: Annotated[int, Field(ge=1, le=32)] = 8
     max_paths: Annotated[int, Field(ge=1)] = 8
     acoustic_scale: PosFloat = 1.0
+    lm_scale: NonNegFloat = 0.0                  # weight of the lattice's LM scores (0: segmenter's LM only)
     sweeps: Annotated[int, Field(ge=1)] = 100
     warm_sweeps: Annotated[int, Field(ge=0)] = 10
     anneal_sweeps: Annotated[int, Field(ge=0)] = 0
