@@ -239,9 +239,9 @@ def diagnose(x) -> Diag:
     if x.ndim == 2:
         x = x[..., None]
     lists = range(x.shape[-1])
-    ess = [float(az.ess(x[..., l], method="bulk")) for l in lists]
-    rhat = [float(az.rhat(x[..., l])) if x.shape[0] > 1 else float("nan") for l in lists]
-    chain_ess = [sum(float(az.ess(x[c:c + 1, :, l], method="bulk")) for c in range(x.shape[0])) for l in lists]
+    ess = [float(np.squeeze(az.ess(x[..., l], method="bulk"))) for l in lists]
+    rhat = [float(np.squeeze(az.rhat(x[..., l]))) if x.shape[0] > 1 else float("nan") for l in lists]
+    chain_ess = [sum(float(np.squeeze(az.ess(x[c:c + 1, :, l], method="bulk"))) for c in range(x.shape[0])) for l in lists]
     return Diag(ess, rhat, chain_ess)
 
 

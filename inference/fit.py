@@ -23,6 +23,10 @@ from rescam.scenes.arrays import SceneArrays
 
 from .kernel import ReSCAMGibbs
 
+# ArviZ takes a Numba code path when Numba is installed (the segmenter needs it), and that
+# path's MCSE of the sd converts a 1-element array with float(), an error on numpy >= 2.4.
+az.Numba.disable_numba()
+
 __all__ = ["Fit", "fit", "check_data", "model_kwargs", "to_inference_data", "convergence", "draws"]
 
 STATS = ("log_joint", "n_occupied", "accept_prob")

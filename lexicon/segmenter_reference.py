@@ -20,7 +20,7 @@ compiled :class:`~rescam.lexicon.pitman_yor.HPYState`.
 
 **Not implemented:** resampling of the hyperparameters (``resample_hyper``); ``d`` and
 ``theta`` of every level stay at their initial values (0.5, 1.0) and ``lam`` at
-``settings.length_mean``.  Construct it with ``SegmenterSettings(resample_hyper=False)`` and
+``settings.length_mean``.  Construct it with ``SegmenterSettings(resample_hyper=False, type_moves=0)`` and
 compare with a ``Segmenter`` run with the same setting; other settings raise ``ValueError``.
 
 It is about two orders of magnitude slower than the compiled sampler
@@ -386,10 +386,13 @@ class ReferenceSegmenter:
     """
 
     def __init__(self, units, settings: SegmenterSettings | None = None, seed: int = 0, separator: str = ""):
-        self.settings = settings or SegmenterSettings(resample_hyper=False)
+        self.settings = settings or SegmenterSettings(resample_hyper=False, type_moves=0)
         if self.settings.resample_hyper:
             raise ValueError("segmentation.resample_hyper: the reference segmenter does not resample "
                              "hyperparameters; use SegmenterSettings(resample_hyper=False)")
+        if self.settings.type_moves:
+            raise ValueError("segmentation.type_moves: the reference segmenter has no type moves; "
+                             "use SegmenterSettings(type_moves=0)")
         self.vocab = Vocabulary(units, separator=separator)
         self.n_chains = 1
         # the same stream as chain 0 of Segmenter (SeedSequence(seed).spawn(K)[0] for any K)

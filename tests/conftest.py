@@ -2,6 +2,7 @@
 
 import pytest
 
+import rescam.inference.fit  # noqa: F401  (turns off ArviZ's Numba path, see there)
 from rescam.jaxsetup import configure_jax
 
 configure_jax()

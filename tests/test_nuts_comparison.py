@@ -173,14 +173,15 @@ def compare(size, seed):
     for name in nuts:
         a, b = ours[name], nuts[name]
         for stat, fn, method in (("mean", np.mean, "mean"), ("sd", np.std, "sd")):
-            mo, mn = az.mcse(a, method=method), az.mcse(b, method=method)
+            # float(np.squeeze(.)): ArviZ returns a 1-element array for a bare (chain, draw) array
+            mo, mn = (float(np.squeeze(az.mcse(v, method=method))) for v in (a, b))
             diff = fn(a) - fn(b)
             z = diff / math.sqrt(mo**2 + mn**2)
-            print(f"  {name:>8} {stat:>4}: ours {fn(a):9.4f} (mcse {mo:.4f}, ess {az.ess(a):6.0f})  "
-                  f"nuts {fn(b):9.4f} (mcse {mn:.4f}, ess {az.ess(b):6.0f})  z={z:+.2f}")
+            print(f"  {name:>8} {stat:>4}: ours {fn(a):9.4f} (mcse {mo:.4f}, ess {float(np.squeeze(az.ess(a))):6.0f})  "
+                  f"nuts {fn(b):9.4f} (mcse {mn:.4f}, ess {float(np.squeeze(az.ess(b))):6.0f})  z={z:+.2f}")
             if abs(z) > size["k"]:
                 failures.append(f"{name} {stat}: z={z:.2f}")
-    rhat = {k: float(az.rhat(v)) for k, v in nuts.items()}
+    rhat = {k: float(np.squeeze(az.rhat(v))) for k, v in nuts.items()}
     print("  NUTS r_hat:", {k: round(v, 4) for k, v in rhat.items()})
     assert div == 0, f"NUTS had {div} divergences: reference not trustworthy"
     assert max(rhat.values()) < size["rhat"], rhat

@@ -364,7 +364,7 @@ def test_numba_and_reference_log_z_agree_on_identical_counts():
 
 def test_reference_follows_numba_chain_draw_for_draw():
     lats = _phoneme_lattices(8)
-    s = SegmenterSettings(max_units=6, resample_hyper=False, anneal_sweeps=2)
+    s = SegmenterSettings(max_units=6, resample_hyper=False, anneal_sweeps=2, type_moves=0)
     a = Segmenter(JULIUS_PHONEMES, s, n_chains=3, seed=11)
     b = ReferenceSegmenter(JULIUS_PHONEMES, s, seed=11)
     a.set_corpus(lats)
@@ -430,7 +430,7 @@ def test_empty_utterance_is_rejected_with_its_name():
     with pytest.raises(LatticeError, match="utt0001.*empty"):
         seg.set_text([("a", "k"), ()])
     with pytest.raises(LatticeError, match="utt0001.*empty"):
-        ReferenceSegmenter(UNITS, SegmenterSettings(resample_hyper=False)).set_text([("a",), ()])
+        ReferenceSegmenter(UNITS, SegmenterSettings(resample_hyper=False, type_moves=0)).set_text([("a",), ()])
 
 
 def test_unknown_label_names_lattice_and_label():
