@@ -40,7 +40,7 @@ class SegmenterSettings:
     """Sampler settings (config section ``segmentation``)."""
 
     max_units: int = 8              # longest word, in units
-    max_paths: int = 8              # beam of partial paths per start node and depth
+    max_paths: int = 24             # beam of partial paths per start node and depth
     acoustic_scale: float = 1.0     # multiplies the lattice's acoustic log scores
     lm_scale: float = 0.0           # multiplies the lattice's LM log scores (0: the segmenter's own LM only)
     sweeps: int = 100               # sweeps of a cold start

@@ -160,7 +160,7 @@ def _longest_path(n: int, src: np.ndarray, dst: np.ndarray) -> int:
     return int(best[n - 1])
 
 
-def corpus_segments(lattices, vocab: Vocabulary, *, max_units: int = 8, max_paths: int = 8,
+def corpus_segments(lattices, vocab: Vocabulary, *, max_units: int = 8, max_paths: int = 24,
                     acoustic_scale: float = 1.0, lm_scale: float = 0.0) -> CorpusSegments:
     """Segment arrays of every lattice (interning new words into ``vocab``)."""
     if max_units < 1:

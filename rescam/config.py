@@ -226,7 +226,7 @@ class SegmentationSettings(_Strict):
     lists: Annotated[int, Field(ge=1, le=100)] = 10
     units: Literal["syllable", "phoneme"] = "syllable"   # Sec. 3.3.1: syllable lattices
     max_units: Annotated[int, Field(ge=1, le=32)] = 8
-    max_paths: Annotated[int, Field(ge=1)] = 8
+    max_paths: Annotated[int, Field(ge=1)] = 24
     acoustic_scale: PosFloat = 1.0
     lm_scale: NonNegFloat = 0.0                  # weight of the lattice's LM scores (0: segmenter's LM only)
     sweeps: Annotated[int, Field(ge=1)] = 100
