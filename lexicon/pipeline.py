@@ -16,7 +16,7 @@ import numpy as np
 
 from rescam.lexicon.lattice import Lattice, LatticeError
 from rescam.lexicon.ngram import UniformLM
-from rescam.lexicon.phonemes import JULIUS_PHONEMES, romaji_to_phonemes, syllabify
+from rescam.lexicon.phonemes import PhonemeSet, load_phoneme_set, romaji_to_phonemes, syllabify
 from rescam.lexicon.recognition import (Lexicon, build_lexicon, recognition_kwargs, recognize_corpus,
                                         syllable_label, syllable_lexicon, word_to_syllable_lattice)
 from rescam.lexicon.recognizer import SimulatedRecognizer
@@ -75,12 +75,22 @@ def syllable_lattices(lattices, cfg, *, lm=None, words=()) -> list[Lattice]:
     return [word_to_syllable_lattice(r.word_lattice, lexicon) for r in recs]
 
 
-def text_units(transcripts, units: str) -> list[tuple[str, ...]]:
-    """1-best text with spaces removed, as phonemes or syllable labels."""
+def text_units(transcripts, units: str, phoneme_set: PhonemeSet | None = None) -> list[tuple[str, ...]]:
+    """1-best text with spaces removed, as phonemes or syllable labels.
+
+    With a phoneme set whose tokens are written apart (``separator = " "``, e.g. CMU English)
+    every whitespace-separated token of a transcript is one phoneme."""
+    pset = phoneme_set or load_phoneme_set("japanese")
     out = []
     for t in transcripts:
-        ph = tuple(p for w in t.split() for p in romaji_to_phonemes(w))
-        out.append(ph if units == "phoneme" else tuple(syllable_label(s) for s in syllabify(ph)))
+        if pset.separator:
+            ph = pset.tokenize(pset.separator.join(t.split()))
+        else:
+            ph = tuple(p for w in t.split() for p in pset.tokenize(w))
+        if units == "phoneme":
+            out.append(ph)
+        else:
+            out.append(tuple(syllable_label(s) for s in syllabify(ph, vowels=pset.vowels)))
     return out
 
 
@@ -95,8 +105,13 @@ def settings_from_config(cfg) -> SegmenterSettings:
 
 
 def make_segmenter(cfg, *, units: str, lists: int, seed: int) -> Segmenter:
-    inventory = syllable_units() if units == "syllable" else JULIUS_PHONEMES
-    return Segmenter(inventory, settings_from_config(cfg), n_chains=lists, seed=seed)
+    """A segmenter over syllables (Sec. 3.3.1) or over the phonemes of ``segmentation.phoneme_set``."""
+    if units == "syllable":
+        return Segmenter(syllable_units(), settings_from_config(cfg), n_chains=lists, seed=seed)
+    pset = load_phoneme_set(cfg.segmentation.phoneme_set)
+    # words are written with the set's separator, but a list file separates words by spaces
+    sep = pset.separator if not pset.separator.isspace() else "_"
+    return Segmenter(pset.phonemes, settings_from_config(cfg), n_chains=lists, seed=seed, separator=sep)
 
 
 def segment_scenes(scene_set, cfg, *, lists: int | None = None, seed: int = 0, text: bool = False,
@@ -109,8 +124,8 @@ def segment_scenes(scene_set, cfg, *, lists: int | None = None, seed: int = 0, t
         for sc in scene_set.scenes:
             if sc.utterance.transcript is None or not sc.utterance.transcript.strip():
                 raise ValueError(f"scene {sc.id!r}: utterance.transcript: empty utterance")
-        seg.set_text(text_units([sc.utterance.transcript for sc in scene_set.scenes],
-                                cfg.segmentation.units), names)
+        seg.set_text(text_units([sc.utterance.transcript for sc in scene_set.scenes], cfg.segmentation.units,
+                                load_phoneme_set(cfg.segmentation.phoneme_set)), names)
     else:
         phon = phoneme_lattices(scene_set, cfg, seed=seed, base_dir=base_dir)
         if cfg.segmentation.units == "syllable":

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import numpyro.distributions as dist
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 __all__ = ["ConfigError", "RescamConfig", "load_config", "config_to_toml"]
 
@@ -225,6 +225,17 @@ class SegmentationSettings(_Strict):
 
     lists: Annotated[int, Field(ge=1, le=100)] = 10
     units: Literal["syllable", "phoneme"] = "syllable"   # Sec. 3.3.1: syllable lattices
+    phoneme_set: str = "japanese"       # japanese | english_cmu | path of a TOML phoneme set (lexicon/data)
+
+    @field_validator("phoneme_set")
+    @classmethod
+    def _phoneme_set(cls, v: str) -> str:
+        from rescam.lexicon.phonemes import BUILTIN_PHONEME_SETS
+
+        if v not in BUILTIN_PHONEME_SETS and not Path(v).is_file():
+            raise ValueError(f"{v!r} is neither a built-in set ({', '.join(BUILTIN_PHONEME_SETS)}) "
+                             "nor a TOML file")
+        return v
     max_units: Annotated[int, Field(ge=1, le=32)] = 8
     max_paths: Annotated[int, Field(ge=1)] = 24
     acoustic_scale: PosFloat = 1.0

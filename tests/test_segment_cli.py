@@ -121,3 +121,29 @@ def test_negative_per_in_config_names_the_key(scene_file, tmp_path):
     cfg.write_text("[recognizer]\nper = -0.1\n")
     res = _run("--data", scene_file, "--out", tmp_path / "out", "--config", cfg)
     assert res.exit_code == 2 and "recognizer.per" in res.output
+
+
+def test_another_languages_phoneme_set_from_config(tmp_path):
+    """The inventory is data: CMU English phones segment as units, words spelled with '_'."""
+    from rescam.config import load_config
+    from rescam.lexicon.phonemes import load_phoneme_set
+    from rescam.lexicon.pipeline import make_segmenter, text_units
+
+    cfg = load_config(None, {"segmentation.units": "phoneme", "segmentation.phoneme_set": "english_cmu",
+                             "segmentation.sweeps": 5})
+    pset = load_phoneme_set("english_cmu")
+    text = ["G OW F AO R W ER D", "G OW B AE K", "T ER N L EH F T", "G OW L EH F T"] * 3
+    units = text_units(text, "phoneme", pset)
+    assert units[0] == ("G", "OW", "F", "AO", "R", "W", "ER", "D")
+    seg = make_segmenter(cfg, units="phoneme", lists=2, seed=0)
+    seg.set_text(units)
+    seg.run()
+    for utt, t in zip(seg.lists().words[0], text):
+        assert "_".join(utt).replace("_", " ") == t    # segmentation only groups the phones
+
+
+def test_unknown_phoneme_set_names_the_key(tmp_path):
+    from rescam.config import ConfigError, load_config
+
+    with pytest.raises(ConfigError, match="segmentation.phoneme_set"):
+        load_config(None, {"segmentation.phoneme_set": "klingon"})
