@@ -53,6 +53,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from rescam.lexicon.ffbs import add_path, remove_path
 from rescam.lexicon.pitman_yor import (BOS, EMPTY, EOS, add_bigram, base_word, find_entry, p_bigram, p_unigram,
                                        remove_bigram)
 
@@ -92,24 +93,6 @@ def _add_measure(st, words, n):
     lp += _logp(st, h, EOS)
     add_bigram(st, h, EOS)
     return lp
-
-
-@njit(cache=True)
-def _remove_plain(st, words, n):
-    h = BOS
-    for i in range(n):
-        remove_bigram(st, h, words[i])
-        h = words[i]
-    remove_bigram(st, h, EOS)
-
-
-@njit(cache=True)
-def _add_plain(st, words, n):
-    h = BOS
-    for i in range(n):
-        add_bigram(st, h, words[i])
-        h = words[i]
-    add_bigram(st, h, EOS)
 
 
 @njit(cache=True)
@@ -309,10 +292,10 @@ def _mh(st, aff, n_aff, path_seg, path_words, path_len, new_seg, new_words, new_
         return ACCEPTED
     for q in range(n_aff - 1, -1, -1):
         n = aff[q]
-        _remove_plain(st, new_words[n], new_len[n])
+        remove_path(st, new_words[n], new_len[n])
     for q in range(n_aff):
         n = aff[q]
-        _add_plain(st, path_words[n], path_len[n])
+        add_path(st, path_words[n], path_len[n])
         for i in range(path_len[n]):
             tok[path_words[n, i]] += 1
         for i in range(new_len[n]):

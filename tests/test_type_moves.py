@@ -194,7 +194,6 @@ def _boundary_f(words, gold):
 @pytest.mark.parametrize("seed", [1, 2])
 def test_type_moves_raise_boundary_f(seed):
     """Experiment-1 phrases (seed 3, 5 scenes): mean boundary F of 10 chains after 200 sweeps."""
-    from rescam.lexicon import ffbs
     from rescam.lexicon.phonemes import romaji_to_phonemes, syllabify, syllable_inventory
     from rescam.scenes import simulate_experiment1
 
@@ -203,27 +202,9 @@ def test_type_moves_raise_boundary_f(seed):
     utts = [tuple("".join(s) for s in syllabify(romaji_to_phonemes(t.replace(" ", "")))) for t in trans]
     gold = [t.split() for t in trans]
 
-    class WithMoves(Segmenter):
-        def _sweep(self, ch, sa, sp, sw):        # Segmenter._sweep plus the type moves
-            c = self.corpus
-            pitman_yor.seed_numba(int(ch.rng.integers(2**31 - 1)))
-            order = ch.rng.permutation(c.n_utterances).astype(np.int64)
-            inv_temp = 1.0 / self._temperature(ch.sweeps_done)
-            log_z = ffbs.sweep(ch.state, order, c.n_nodes, c.seg_off, c.node_off, c.seg_start, c.seg_word,
-                               c.seg_ac, c.out_ptr, c.in_ptr, c.in_idx, ch.path_seg, ch.path_words,
-                               ch.path_len, inv_temp, sa, sp, sw)
-            type_move_sweep(ch.state, c, ch.path_seg, ch.path_words, ch.path_len, n_proposals=20,
-                            max_units=self.settings.max_units, inv_temp=inv_temp)
-            s = self.settings
-            pitman_yor.resample_hyper(ch.state, np.array([*s.discount_prior, *s.strength_prior], np.float64),
-                                      np.asarray(s.length_prior, np.float64))
-            ch.sweeps_done += 1
-            ch.log_z.append(float(log_z))
-            return float(log_z)
-
     f = {}
-    for name, cls in (("plain", Segmenter), ("moves", WithMoves)):
-        seg = cls(inv, SegmenterSettings(sweeps=200), n_chains=10, seed=seed)
+    for name, moves in (("plain", 0), ("moves", 20)):
+        seg = Segmenter(inv, SegmenterSettings(sweeps=200, type_moves=moves), n_chains=10, seed=seed)
         seg.set_text(utts)
         seg.run(200)
         f[name] = np.mean([_boundary_f(lst, gold) for lst in seg.lists().words])
