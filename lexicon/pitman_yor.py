@@ -171,37 +171,33 @@ def _rehash(keys, slots, H_new):
 
 
 @njit(cache=True, inline="always")
-def find_entry(st, h, w):
-    """Entry id of bigram (h, w), or EMPTY."""
-    key = (h << 32) | w
+def _probe(st, key):
+    """The bucket of ``key``: where it is, or the empty bucket where it would go."""
     mask = len(st.hkeys) - 1
     j = _hash(key, mask)
-    while True:
-        k = st.hkeys[j]
-        if k == key:
-            return st.hslot[j]
-        if k == EMPTY:
-            return EMPTY
+    while st.hkeys[j] != key and st.hkeys[j] != EMPTY:
         j = (j + 1) & mask
+    return j
+
+
+@njit(cache=True, inline="always")
+def find_entry(st, h, w):
+    """Entry id of bigram (h, w), or EMPTY."""
+    j = _probe(st, (h << 32) | w)
+    return st.hslot[j] if st.hkeys[j] != EMPTY else EMPTY
 
 
 @njit(cache=True)
 def _find_or_add_entry(st, h, w):
     key = (h << 32) | w
-    mask = len(st.hkeys) - 1
-    j = _hash(key, mask)
-    while True:
-        k = st.hkeys[j]
-        if k == key:
-            return st.hslot[j]
-        if k == EMPTY:
-            e = st.n_entries[0]
-            st.n_entries[0] = e + 1
-            st.hkeys[j] = key
-            st.hslot[j] = e
-            st.e_ctx[e] = h
-            return e
-        j = (j + 1) & mask
+    j = _probe(st, key)
+    if st.hkeys[j] == EMPTY:
+        e = st.n_entries[0]
+        st.n_entries[0] = e + 1
+        st.hkeys[j] = key
+        st.hslot[j] = e
+        st.e_ctx[e] = h
+    return st.hslot[j]
 
 
 # ---------------------------------------------------------------------------- tables
