@@ -191,5 +191,83 @@ def segment(
         typer.echo(f"  list {k}: " + " | ".join(" ".join(u) for u in word_lists.words[k][:3]))
 
 
+@app.command()
+def diagnose(
+    run_dirs: list[Path] = typer.Argument(..., help="Run directories written by `rescam learn` (one or more)."),
+    out: Optional[Path] = typer.Option(None, help="Report directory (default: RUN_DIR/diagnostics; "
+                                                  "required for several runs)."),
+    rhat: float = typer.Option(1.01, help="R-hat threshold (rank-normalised split R-hat below it)."),
+    ess: float = typer.Option(100.0, help="Bulk-ESS threshold (total over chains)."),
+):
+    """Convergence report: R-hat, bulk/tail ESS, trace and rank plots, a verdict per quantity.
+
+    Several run directories (e.g. burn-in 50/500, iterations 100/1000) give one comparison table."""
+    from rescam.diagnose import diagnose as run_diagnose
+    from rescam.diagnose import diagnose_many
+
+    try:
+        if len(run_dirs) == 1:
+            rep = run_diagnose(run_dirs[0], out, rhat_threshold=rhat, ess_threshold=ess)
+            typer.echo(f"{'converged' if rep.converged else 'NOT converged'}; report: {rep.report_path}")
+        else:
+            if out is None:
+                raise ValueError("--out: required when comparing several runs")
+            rep = diagnose_many(run_dirs, out, rhat_threshold=rhat, ess_threshold=ess)
+            typer.echo(f"comparison of {len(run_dirs)} runs written to {out}")
+    except _USER_ERRORS as err:
+        _fail(err)
+
+
+@app.command()
+def describe(
+    run_dir: Path = typer.Argument(..., help="Run directory written by `rescam learn`."),
+    x: float = typer.Option(..., help="Relative location x' (m), in the reference object's frame (eq. 1)."),
+    y: float = typer.Option(..., help="Relative location y' (m); +y points towards the robot."),
+    method: str = typer.Option("posterior", help="posterior (average over draws) or point (the point estimate)."),
+    top: int = typer.Option(5, help="How many words to print."),
+):
+    """The location word for a new relative location (Appendix A, eq. 24)."""
+    from rescam.locate import describe as run_describe
+
+    try:
+        if method not in ("posterior", "point"):
+            raise ValueError(f"--method: {method!r} is not posterior or point")
+        words = run_describe(run_dir, x, y, method=method)
+    except _USER_ERRORS as err:
+        _fail(err)
+    for word, p in words[:top]:
+        typer.echo(f"{p:8.4f}  {word}")
+
+
+@app.command()
+def locate(
+    run_dir: Path = typer.Argument(..., help="Run directory written by `rescam learn`."),
+    word: str = typer.Option(..., help="A learned word, e.g. migi."),
+    out: Optional[Path] = typer.Option(None, help="Heat-map PNG to write (default: RUN_DIR/locate_WORD.png)."),
+    grid: int = typer.Option(200, help="Grid cells per axis."),
+    data: Optional[Path] = typer.Option(None, help="Scene file, for world coordinates (with --scene)."),
+    scene: Optional[str] = typer.Option(None, help="Scene id in --data whose geometry gives world coordinates."),
+    reference: Optional[int] = typer.Option(None, help="Candidate index of the reference object in --scene."),
+):
+    """Where the speaker means by WORD: the posterior predictive density of the relative location.
+
+    The reverse of `describe`, which the paper does not have. Prints the peak and writes a heat map."""
+    import json
+
+    from rescam.locate import find_scene, save_heatmap
+    from rescam.locate import locate as run_locate
+
+    try:
+        if (data is None) != (scene is None):
+            raise ValueError("--data and --scene: give both for world coordinates, or neither")
+        sc = find_scene(data, scene) if data is not None else None
+        res = run_locate(run_dir, word, grid=grid, scene=sc, reference=reference)
+    except _USER_ERRORS as err:
+        _fail(err)
+    png = save_heatmap(res, out or run_dir / f"locate_{word}.png")
+    typer.echo(json.dumps(res.to_dict(), indent=2, default=float))
+    typer.echo(f"heat map: {png}")
+
+
 if __name__ == "__main__":  # pragma: no cover
     app()

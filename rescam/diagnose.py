@@ -22,6 +22,7 @@ import csv
 import json
 import math
 import tomllib
+import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Iterable
@@ -193,7 +194,9 @@ def _aligned(idata: az.InferenceData, method: str) -> tuple[xr.Dataset, dict]:
 
 
 def _diagnose_dataset(ds: xr.Dataset) -> tuple[xr.Dataset, xr.Dataset, xr.Dataset]:
-    return az.rhat(ds, method="rank"), az.ess(ds, method="bulk"), az.ess(ds, method="tail")
+    with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)  # constant quantities: 0 / 0, reported as such
+        return az.rhat(ds, method="rank"), az.ess(ds, method="bulk"), az.ess(ds, method="tail")
 
 
 def _quantity(name: str, kind: str, values: np.ndarray, rhat: float, bulk: float, tail: float,
@@ -225,6 +228,14 @@ def _save(axes, path: Path) -> Path:
 
 
 def _figures(inv: xr.Dataset, al: xr.Dataset, quantities, out: Path, rhat_threshold: float) -> dict[str, Path]:
+    with warnings.catch_warnings():
+        # ArviZ 0.23 + matplotlib 3.11 deprecation noise, and KDEs of constant quantities
+        warnings.simplefilter("ignore", matplotlib.MatplotlibDeprecationWarning)
+        warnings.filterwarnings("ignore", message="Your data appears to have a single value")
+        return _draw_figures(inv, al, quantities, out, rhat_threshold)
+
+
+def _draw_figures(inv: xr.Dataset, al: xr.Dataset, quantities, out: Path, rhat_threshold: float) -> dict[str, Path]:
     figs: dict[str, Path] = {}
     inv_data = az.convert_to_inference_data(inv)
     al_data = az.convert_to_inference_data(al)
@@ -247,7 +258,6 @@ def _figures(inv: xr.Dataset, al: xr.Dataset, quantities, out: Path, rhat_thresh
     a2.barh(y, np.nan_to_num(e, nan=0.0), color=colours)
     a2.set_xlabel("bulk ESS (all chains)")
     figs["summary"] = _save(np.array([a1, a2]), out / "rhat_ess.png")
-    a2.get_figure()
     return figs
 
 
@@ -369,8 +379,6 @@ def diagnose(run_dir: Path, out: Path | None = None, *, rhat_threshold: float = 
             else:
                 quantities.append(_quantity(var, kind, ds[var].values, float(rhat[var]), float(bulk[var]),
                                             float(tail[var]), rhat_threshold, ess_threshold))
-    # nu before kappa for each concept reads better: order nu[0..K-1], kappa[0..K-1]
-    quantities.sort(key=lambda q: (q.kind != "invariant", q.name.split("[")[0] != "nu" if q.kind == "aligned" else 0))
 
     acc = by_chain = None
     if "kappa_accept_prob" in stats:

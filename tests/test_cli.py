@@ -15,7 +15,8 @@ from rescam.scenes.io import dumps_scenes
 runner = CliRunner()
 
 
-@pytest.mark.parametrize("sub", ["simulate", "learn", "demo", "config"])
+@pytest.mark.parametrize("sub", ["simulate", "learn", "demo", "config", "segment", "lattice", "diagnose",
+                                 "describe", "locate"])
 def test_every_subcommand_has_help(sub):
     res = runner.invoke(app, [sub, "--help"])
     assert res.exit_code == 0 and "Usage" in res.output
@@ -176,3 +177,19 @@ def test_learn_without_truth_writes_everything_but_truth_metrics(learned, tmp_pa
     assert not {"ari", "par", "reference_accuracy"} & set(m)
     assert m["n_concepts"] >= 1 and len(m["location_words"]) == m["n_concepts"]
     assert (tmp_path / "run" / "posterior.nc").exists() and (tmp_path / "run" / "distributions.png").exists()
+
+
+def test_diagnose_describe_locate_read_a_learned_run(learned):
+    tmp, _ = learned
+    run = tmp / "run"
+    res = runner.invoke(app, ["diagnose", str(run)])
+    assert res.exit_code == 0, res.output
+    assert (run / "diagnostics" / "report.md").exists()
+    res = runner.invoke(app, ["describe", str(run), "--x", "0", "--y", "-1", "--top", "1"])
+    assert res.exit_code == 0, res.output
+    assert res.output.split()[-1] == "migi"      # Table 4: migi is 180 deg, x' = (0, -1)
+    res = runner.invoke(app, ["locate", str(run), "--word", "migi", "--grid", "80"])
+    assert res.exit_code == 0, res.output
+    assert (run / "locate_migi.png").exists()
+    res = runner.invoke(app, ["locate", str(run), "--word", "nonsense"])
+    assert res.exit_code == 2 and "nonsense" in res.output
