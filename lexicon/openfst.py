@@ -22,7 +22,6 @@ import re
 from collections.abc import Mapping
 from pathlib import Path
 
-import numpy as np
 
 from .lattice import EPS, Lattice, LatticeError
 from .slf import MAX_ITEMS, _Errors, read_source

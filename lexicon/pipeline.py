@@ -122,8 +122,9 @@ def segment_scenes(scene_set, cfg, *, lists: int | None = None, seed: int = 0, t
     if text:
         seg = make_segmenter(cfg, units=cfg.segmentation.units, lists=lists, seed=seed)
         for sc in scene_set.scenes:
-            if sc.utterance.transcript is None or not sc.utterance.transcript.strip():
-                raise ValueError(f"scene {sc.id!r}: utterance.transcript: empty utterance")
+            if sc.utterance.transcript is None:     # the format already rejects empty transcripts
+                raise ValueError(f"scene {sc.id!r}: utterance.transcript: --text needs a transcript, "
+                                 "this scene only names a lattice")
         seg.set_text(text_units([sc.utterance.transcript for sc in scene_set.scenes], cfg.segmentation.units,
                                 load_phoneme_set(cfg.segmentation.phoneme_set)), names)
     else:

@@ -128,9 +128,11 @@ def grow(state: HPYState, w_off: np.ndarray, w_units: np.ndarray, *, min_free_ta
         s["tab_size"] = np.concatenate([state.tab_size, np.zeros(P - P_old, np.int64)])
         s["tab_next"] = np.concatenate([state.tab_next, np.full(P - P_old, EMPTY, np.int64)])
         nf = int(state.n_free[0])
-        # the stack's top is at index n_free - 1: put the old free ids above the new ones
-        s["free"] = np.concatenate([np.arange(P - 1, P_old - 1, -1, dtype=np.int64), state.free[:nf]])
-        s["free"] = np.concatenate([s["free"], np.zeros(P - len(s["free"]), np.int64)])
+        # the stack's top is at index n_free - 1: the new ids below, the old free ids above them
+        free = np.zeros(P, np.int64)
+        free[:P - P_old] = np.arange(P - 1, P_old - 1, -1)
+        free[P - P_old:P - P_old + nf] = state.free[:nf]
+        s["free"] = free
         s["n_free"] = np.array([nf + P - P_old], np.int64)
     n_e, H = int(state.n_entries[0]), len(state.hkeys)
     if n_e + min_free_entries > H // 2:

@@ -290,7 +290,7 @@ def reference_forward(model: ReferenceHPY, corpus: CorpusSegments, n: int, inv_t
     Segments that no path from the start node reaches get alpha = -inf.
     """
     u_ = _utterance(corpus, n)
-    nn, start, word, ac = u_["n_nodes"], u_["start"], u_["word"], u_["ac"]
+    nn, word, ac = u_["n_nodes"], u_["word"], u_["ac"]
     out_ptr, in_ptr, in_idx = u_["out_ptr"], u_["in_ptr"], u_["in_idx"]
     alpha = [-math.inf] * len(word)
     p1 = [model.p_unigram(w, model.base_word(w)) for w in word]

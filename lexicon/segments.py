@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rescam.lexicon.lattice import EPS, Lattice, LatticeError
+from rescam.lexicon.lattice import Lattice, LatticeError
 
 
 class Vocabulary:
@@ -197,4 +197,4 @@ def text_lattice(units, name: str) -> Lattice:
     return Lattice.linear(units, name=name)
 
 
-__all__ = ["Vocabulary", "CorpusSegments", "corpus_segments", "lattice_segments", "text_lattice", "EPS"]
+__all__ = ["Vocabulary", "CorpusSegments", "corpus_segments", "lattice_segments", "text_lattice"]

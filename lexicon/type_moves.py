@@ -178,23 +178,12 @@ def _n_split_types(st, tok):
 
 
 @njit(cache=True)
-def _n_pair_types(st):
-    """Word-word bigram types with tokens (the entries of level 0 with customers)."""
-    c = 0
-    for j in range(len(st.hkeys)):
-        key = st.hkeys[j]
-        if key != EMPTY:
-            h = key >> 32
-            w = key & 0xFFFFFFFF
-            if h >= 2 and w >= 2 and st.e_c[st.hslot[j]] > 0:
-                c += 1
-    return c
-
-
-@njit(cache=True)
 def _pick_pair_type(st, r):
-    """The r-th word-word bigram type with tokens (hash-table order)."""
+    """The r-th word-word bigram type with tokens (hash-table order), and how many there are.
+
+    Returns (h, w, count); (h, w) = (-1, -1) when r < 0 or r >= count."""
     c = 0
+    hr, wr = -1, -1
     for j in range(len(st.hkeys)):
         key = st.hkeys[j]
         if key != EMPTY:
@@ -202,9 +191,15 @@ def _pick_pair_type(st, r):
             w = key & 0xFFFFFFFF
             if h >= 2 and w >= 2 and st.e_c[st.hslot[j]] > 0:
                 if c == r:
-                    return h, w
+                    hr, wr = h, w
                 c += 1
-    return -1, -1
+    return hr, wr, c
+
+
+@njit(cache=True)
+def _n_pair_types(st):
+    """Word-word bigram types with tokens (the entries of level 0 with customers)."""
+    return _pick_pair_type(st, -1)[2]
 
 
 @njit(cache=True)
@@ -485,7 +480,6 @@ def type_move(st, mode, x, y, seg_off, node_off, seg_start, seg_end, seg_word, s
     for v in range(2, len(tok)):
         if tok[v] > 0 and _ends_with(st, v, b, side):
             return NOT_PROPOSED
-    lb = _wlen(st, b)
     qsum = 0.0           # reverse: sum over the merged types c of 1 / (len(c) - 1)
     for n in range(N):
         if not _has_word(path_words, path_len, n, b):
@@ -582,7 +576,7 @@ def _sweep(st, n_proposals, affix, seg_off, node_off, seg_start, seg_end, seg_wo
             c = _n_pair_types(st)
             if c == 0:
                 continue
-            x, y = _pick_pair_type(st, int(np.random.random() * c))
+            x, y, _ = _pick_pair_type(st, int(np.random.random() * c))
         else:
             c = _n_word_types(tok)
             r = int(np.random.random() * c)

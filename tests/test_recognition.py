@@ -1,6 +1,5 @@
 """Recognition with a lexicon and an LM (rescam.lexicon.recognition), Sec. 3.3.1."""
 
-import math
 import time
 
 import numpy as np

@@ -17,7 +17,7 @@ from rescam.lexicon import pitman_yor as py
 from rescam.lexicon.lattice import Lattice, LatticeError
 from rescam.lexicon.pitman_yor import BOS, EOS
 from rescam.lexicon.recognizer import SimulatedRecognizer, corpus_phonemes
-from rescam.lexicon.phonemes import JULIUS_PHONEMES, romaji_to_phonemes, syllabify
+from rescam.lexicon.phonemes import JULIUS_PHONEMES, syllabify
 from rescam.lexicon.recognition import syllable_label
 from rescam.lexicon.segmenter import Segmenter, SegmenterSettings
 from rescam.lexicon.segmenter_reference import ReferenceHPY, ReferenceSegmenter, reference_log_z

@@ -3,10 +3,10 @@
 These are the issue's acceptance criteria run on a seed of the tests' own (the acceptance
 numbers in experiments/results/lexicon_acceptance.md come from seeds 2000-2002, which no test
 uses). Thresholds are the criteria themselves, except the text boundary F: it is asserted at
-0.75 rather than 0.8, because on one seed the mean over 10 chains varies by about +-0.04
-between sampler seeds (measured on data seeds 1 and 5: 0.86 and 0.89 with sampler seed 1), and
-a test must not fail on a sampler seed that happens to be unlucky. A sampler that lost its
-length prior or its type moves falls to about 0.67, below the threshold.
+0.75 rather than 0.8. With the default settings the mean over 10 chains was 0.81-0.89 across
+the five data seeds measured (1, 5, 2000-2002), so 0.8 sits inside that spread and a test at
+0.8 would fail on an ordinary seed. The sampler without type moves and with vague priors scored
+0.67-0.68 on data seeds 1 and 5 (docs/segmentation.md), which the 0.75 threshold catches.
 """
 
 from __future__ import annotations
