@@ -452,30 +452,37 @@ def resample_hyper(st, prior, length_prior, resample_length=True):
     acc = np.zeros(4)
     # level 0: one restaurant per context h
     n_e = st.n_entries[0]
+    # the guards skip empty restaurants before the call: passing the state costs more than the work
     for h in range(len(st.ctx_c)):
-        _aux_context(st.ctx_c[h], st.ctx_t[h], st.d[0], st.theta[0], acc)
+        if st.ctx_c[h] >= 2:
+            _aux_context(st.ctx_c[h], st.ctx_t[h], st.d[0], st.theta[0], acc)
     for e in range(n_e):
-        _aux_tables(st, st.e_head, e, st.d[0], acc)
+        if st.e_head[e] != EMPTY:
+            _aux_tables(st, st.e_head, e, st.d[0], acc)
     st.d[0], st.theta[0] = _draw_d_theta(acc, prior)
     # level 1
     acc[:] = 0.0
     _aux_context(st.tot1[0], st.tot1[1], st.d[1], st.theta[1], acc)
     for w in range(len(st.w_c)):
-        _aux_tables(st, st.w_head, w, st.d[1], acc)
+        if st.w_head[w] != EMPTY:
+            _aux_tables(st, st.w_head, w, st.d[1], acc)
     st.d[1], st.theta[1] = _draw_d_theta(acc, prior)
     # level 2
     acc[:] = 0.0
     U = len(st.u_c)
     for p in range(U + 1):
-        _aux_context(st.bctx_c[p], st.bctx_t[p], st.d[2], st.theta[2], acc)
+        if st.bctx_c[p] >= 2:
+            _aux_context(st.bctx_c[p], st.bctx_t[p], st.d[2], st.theta[2], acc)
     for i in range((U + 1) * U):
-        _aux_tables(st, st.b_head, i, st.d[2], acc)
+        if st.b_head[i] != EMPTY:
+            _aux_tables(st, st.b_head, i, st.d[2], acc)
     st.d[2], st.theta[2] = _draw_d_theta(acc, prior)
     # level 3
     acc[:] = 0.0
     _aux_context(st.tot3[0], st.tot3[1], st.d[3], st.theta[3], acc)
     for u in range(U):
-        _aux_tables(st, st.u_head, u, st.d[3], acc)
+        if st.u_head[u] != EMPTY:
+            _aux_tables(st, st.u_head, u, st.d[3], acc)
     st.d[3], st.theta[3] = _draw_d_theta(acc, prior)
     if not resample_length:
         return

@@ -257,6 +257,20 @@ class SegmentationSettings(_Strict):
     type_moves: Annotated[int, Field(ge=0)] = 20           # split/merge proposals per sweep (0: off)
 
 
+class IterativeSettings(_Strict):
+    """Algorithm 1 (section 3.3, Table 8; rescam.inference.iterative, docs/algorithm1.md).
+
+    K lists = ``segmentation.lists``; n-gram length = ``recognition.lm_order``; burn-in and
+    iterations of concept learning = ``inference.num_warmup`` / ``num_samples``."""
+
+    iterations: Annotated[int, Field(ge=0, le=1000)] = 20     # G of Algorithm 1 (Table 8)
+    chains: Annotated[int, Field(ge=1, le=64)] = 1            # MH chains per list in iterations 1..G
+    final_chains: Annotated[int, Field(ge=1, le=64)] = 4      # chains of the final concept learning
+    segmentation_lm_scale: NonNegFloat = 1.0   # weight of the lattice scores (acoustic + LM) in segmentation
+    vocab_bucket: Annotated[int, Field(ge=1)] = 64   # V padded up to a multiple (one compile per bucket)
+    words_bucket: Annotated[int, Field(ge=1)] = 4    # T (words per utterance) padded likewise
+
+
 class RescamConfig(_Strict):
     model: ModelSettings = ModelSettings()
     priors: Priors = Priors()
@@ -265,6 +279,7 @@ class RescamConfig(_Strict):
     recognizer: RecognizerSettings = RecognizerSettings()
     recognition: RecognitionSettings = RecognitionSettings()
     segmentation: SegmentationSettings = SegmentationSettings()
+    iterative: IterativeSettings = IterativeSettings()
 
 
 def _format_error(err: ValidationError, source: str) -> str:

@@ -1,15 +1,20 @@
 """``rescam learn``: concept learning on a scene file and everything a run writes.
 
-For now the method is TRUEWORDS (Table 9: the word sequences are the transcripts); the iterative
-procedure of Algorithm 1 builds on :func:`learn_arrays` with lists from the lexicon.
+``--method`` picks a row of Table 9: TRUEWORDS learns from the transcripts; baseline, mi, clm and
+rescam run Algorithm 1 (:mod:`rescam.inference.iterative`) from simulated or named lattices, and
+the final concept learning (Fig. 4C) is what :func:`learn_arrays` scores.
 
 A run directory holds ``metrics.json``, ``posterior.nc`` (ArviZ InferenceData, NetCDF),
 ``diagnostics.json`` (R-hat / ESS), ``config.toml`` (the config actually used) and
-``distributions.png`` (like Fig. 8). Nothing is written unless the whole run succeeded.
+``distributions.png`` (like Fig. 8); Algorithm 1 runs add ``iterations.json`` (per iteration:
+I^R of every list, the selected list, its lexicon, location words, concepts and the corpus the
+LM was rebuilt from) and ``final_words.txt`` (the final recognition). Nothing is written unless
+the whole run succeeded.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass
@@ -26,7 +31,7 @@ from rescam.inference.fit import Fit, convergence, draws, fit, to_inference_data
 from rescam.scenes.arrays import SceneArrays
 from rescam.scenes.schema import SceneSet
 
-METHODS = ("truewords",)
+METHODS = ("baseline", "mi", "clm", "rescam", "truewords")   # Table 9, rescam.inference.iterative
 
 
 @dataclass(frozen=True)
@@ -38,6 +43,8 @@ class LearnResult:
     diagnostics: dict
     idata: az.InferenceData
     true_concepts: list[TrueConcept] | None
+    iterations: list | None = None            # Algorithm 1: rescam.inference.iterative.Iteration
+    final_words: list[list[str]] | None = None
 
 
 def true_concepts(scene_set: SceneSet, arrays: SceneArrays) -> list[TrueConcept] | None:
@@ -59,7 +66,7 @@ def true_concepts(scene_set: SceneSet, arrays: SceneArrays) -> list[TrueConcept]
 
 
 def learn_arrays(arrays: SceneArrays, cfg: RescamConfig, truth: list[TrueConcept] | None,
-                 seed: int | None = None) -> LearnResult:
+                 seed: int | None = None, method: str = "truewords") -> LearnResult:
     """Fit, point-estimate (VI or Dahl partition, aligned labels), score and diagnose one word list."""
     result = fit(arrays, cfg, seed=seed)
     samples, _ = draws(result)
@@ -75,7 +82,7 @@ def learn_arrays(arrays: SceneArrays, cfg: RescamConfig, truth: list[TrueConcept
     idata = to_inference_data(result, vocab=arrays.vocab)
     diag = convergence(idata)
     metrics.update(
-        method="truewords",
+        method=method,
         mu=float(estimate.mu),
         sd_distance=float(1.0 / math.sqrt(estimate.lam)),
         mean_angles_deg=[float(np.degrees(a) % 360) for a in estimate.nu],
@@ -89,11 +96,22 @@ def learn_arrays(arrays: SceneArrays, cfg: RescamConfig, truth: list[TrueConcept
 
 
 def learn(scene_set: SceneSet, cfg: RescamConfig, method: str = "truewords",
-          seed: int | None = None) -> LearnResult:
+          seed: int | None = None, base_dir=None, progress: bool = False) -> LearnResult:
+    """Learn with a method of Table 9 (``base_dir``: where the scenes' lattice files are)."""
     if method not in METHODS:
-        raise ValueError(f"--method: {method!r} is not available yet (choose from {', '.join(METHODS)})")
-    arrays = scene_set.to_arrays()
-    return learn_arrays(arrays, cfg, true_concepts(scene_set, arrays), seed)
+        raise ValueError(f"--method: unknown method {method!r} (choose from {', '.join(METHODS)})")
+    if method == "truewords":
+        arrays = scene_set.to_arrays()
+        return learn_arrays(arrays, cfg, true_concepts(scene_set, arrays), seed)
+    from rescam.inference.iterative import run_algorithm1
+
+    res = run_algorithm1(scene_set, cfg, method, seed=seed, base_dir=base_dir, progress=progress)
+    final = res.final
+    metrics = dict(final.metrics, iterations=[it.summary() for it in res.iterations],
+                   mutual_information=[it.mutual_information for it in res.iterations],
+                   concept_words=final.metrics["location_words"], phase_seconds=res.seconds,
+                   seconds=float(sum(res.seconds.values())))
+    return dataclasses.replace(final, metrics=metrics, iterations=res.iterations, final_words=res.final_words)
 
 
 def write_run(result: LearnResult, out: Path, cfg: RescamConfig) -> dict[str, Path]:
@@ -107,5 +125,10 @@ def write_run(result: LearnResult, out: Path, cfg: RescamConfig) -> dict[str, Pa
     paths["diagnostics"].write_text(json.dumps(result.diagnostics, indent=2) + "\n")
     paths["config"].write_text(config_to_toml(cfg))
     result.idata.to_netcdf(str(paths["posterior"]), engine="h5netcdf")
+    if result.iterations is not None:
+        paths["iterations"] = out / "iterations.json"
+        paths["iterations"].write_text(json.dumps([dataclasses.asdict(it) for it in result.iterations]) + "\n")
+        paths["final_words"] = out / "final_words.txt"
+        paths["final_words"].write_text("".join(" ".join(u) + "\n" for u in result.final_words))
     plot_distributions(result.true_concepts, result.estimate, paths["figure"])
     return paths

@@ -1,0 +1,313 @@
+"""Algorithm 1 (paper section 3.3, Fig. 4): the iterative estimation procedure, and the methods of
+Table 9 as settings of that one procedure.
+
+The loop of :func:`run_algorithm1` reads like the paper's pseudo-code::
+
+    for iter = 1 to G:
+        (i)   generating word sequences     recognise with the current LM, word -> syllable
+                                            lattices, unsupervised segmentation -> K lists (3.3.1)
+        (ii)  concept learning              ReSCAMGibbs on all K lists at once (3.3.2)
+        (iii) selecting a list              the list with the largest I^R of eq. (16) (3.3.3)
+        (iv)  updating the language model   class 3-gram from the selected list (3.3.4)
+    (i)  final iteration: word sequences by speech recognition only (Fig. 4C)
+    (ii) concept learning
+
+Table 9's methods differ only in two switches: ``mutual_information`` (K lists and a selection,
+or one list) and ``class_lm`` (the location words of the selected list share one class of a class
+3-gram, or every word is its own class: a word 3-gram).  TRUEWORDS skips the loop and learns from
+the transcripts.  G, K, the n-gram length, burn-in and iterations come from the config
+(``[iterative]``, ``segmentation.lists``, ``recognition.lm_order``, ``inference``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections import Counter
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rescam.config import RescamConfig
+from rescam.lexicon.ngram import lm_from_config
+from rescam.lexicon.pipeline import make_segmenter, phoneme_lattices, syllable_units
+from rescam.lexicon.recognition import (Lexicon, build_lexicon, recognition_kwargs, recognize_corpus,
+                                        word_to_syllable_lattice)
+from rescam.scenes.schema import SceneSet
+
+from .estimate import point_estimate
+from .fit import Fit, draws, fit
+from .mutual_information import location_word_ids, mutual_information
+
+__all__ = ["Method", "METHODS", "get_method", "Iteration", "Algorithm1Result", "run_algorithm1",
+           "LOCATION_CLASS", "PHASES"]
+
+LOCATION_CLASS = "<LOC>"          # the class of the location words (Sec. 3.3.4)
+PHASES = ("recognition", "segmentation", "concept_learning", "mi_lm")
+
+
+@dataclass(frozen=True)
+class Method:
+    """One row of Table 9."""
+
+    name: str
+    label: str
+    mutual_information: bool      # K lists, select by eq. (16); else one list
+    class_lm: bool                # class 3-gram; else word 3-gram
+    given_words: bool = False     # TRUEWORDS: the transcripts are the word sequences
+
+
+METHODS: dict[str, Method] = {m.name: m for m in (
+    Method("baseline", "Baseline", mutual_information=False, class_lm=False),
+    Method("mi", "MI", mutual_information=True, class_lm=False),
+    Method("clm", "CLM", mutual_information=False, class_lm=True),
+    Method("rescam", "CLM+MI (ReSCAM)", mutual_information=True, class_lm=True),
+    Method("truewords", "TRUEWORDS", mutual_information=False, class_lm=False, given_words=True),
+)}
+
+
+def get_method(name: str | Method) -> Method:
+    if isinstance(name, Method):
+        return name
+    if name not in METHODS:
+        raise ValueError(f"method: unknown method {name!r} (choose from {', '.join(METHODS)})")
+    return METHODS[name]
+
+
+@dataclass
+class Iteration:
+    """What one pass of the loop learned (kept so a user can see how learning evolved)."""
+
+    iteration: int
+    mutual_information: list[float]        # I^R of each list (eq. 16); one entry without MI
+    selected: int                          # the list the LM was rebuilt from
+    lexicon: list[str]                     # word types of the selected list
+    location_words: list[str]              # per scene, w_{n z_n} of the selected list (posterior mode)
+    concept_words: list[str]               # per concept, argmax_w phi_s (point estimate)
+    concept_angles_deg: list[float]        # per concept, nu_s
+    n_concepts: int
+    ari: float | None                      # of the selected list, when the scenes have truth
+    sentences: list[list[str]]             # the selected list: the corpus of the new LM
+    seconds: dict[str, float]
+
+    def summary(self) -> dict:
+        """The per-iteration row of ``metrics.json`` (without the corpus)."""
+        return {"iteration": self.iteration, "mutual_information": self.mutual_information,
+                "selected": self.selected, "n_concepts": self.n_concepts,
+                "concept_words": self.concept_words, "lexicon_size": len(self.lexicon),
+                "location_word_types": sorted(set(self.location_words)), "ari": self.ari,
+                "seconds": self.seconds}
+
+
+@dataclass
+class Algorithm1Result:
+    method: Method
+    iterations: list[Iteration]
+    final: object                          # rescam.learn.LearnResult of the final concept learning
+    final_words: list[list[str]] | None    # word sequences of the final recognition (Fig. 4C)
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+class _Timer:
+    """Seconds per phase of Algorithm 1 (for ``metrics.json`` and the benchmarks)."""
+
+    def __init__(self):
+        self.total = dict.fromkeys(PHASES, 0.0)
+        self.last = dict.fromkeys(PHASES, 0.0)
+
+    @contextmanager
+    def __call__(self, phase: str):
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            dt = time.perf_counter() - start
+            self.total[phase] += dt
+            self.last[phase] += dt
+
+    def take(self) -> dict[str, float]:
+        out, self.last = self.last, dict.fromkeys(PHASES, 0.0)
+        return out
+
+
+# --------------------------------------------------------------------------------- (i)
+def recognize_lattices(phon, cfg: RescamConfig, lm, words):
+    """Speech recognition with LM ``lm`` over a lexicon of every syllable plus ``words``."""
+    lexicon = Lexicon(build_lexicon(words))
+    lm = lm or _uniform_lm()
+    return lexicon, recognize_corpus(phon, lexicon, lm, **recognition_kwargs(cfg.recognition))
+
+
+def _uniform_lm():
+    from rescam.lexicon.ngram import UniformLM
+
+    return UniformLM(syllable_units())     # Sec. 3.3.1: the initial LM has only the syllables
+
+
+def recognize_words(phon, cfg: RescamConfig, lm, words) -> list[list[str]]:
+    """Step (i) of the final iteration (Fig. 4C): the 1-best word sequence of each utterance."""
+    _, recs = recognize_lattices(phon, cfg, lm, words)
+    out = [list(r.best) for r in recs]
+    for r, utt in zip(recs, out):
+        if not utt:
+            raise ValueError(f"{r.word_lattice.name}: final recognition gave an empty word sequence")
+    return out
+
+
+# --------------------------------------------------------------------------------- (ii)
+def _round_up(n: int, bucket: int) -> int:
+    """The smallest of bucket * {1, 2, 3, 4, 6, 8, 12, 16, ...} that is >= n (geometric steps, so a
+    few shapes cover every list and the compiled sweep is reused)."""
+    size, k = bucket, 0
+    while size < n:
+        k += 1
+        size = bucket * (2 ** (k // 2)) * (3 if k % 2 else 2) // 2 if k > 1 else bucket * 2
+    return int(size)
+
+
+def padded_arrays(word_lists: list[list[list[str]]], cfg: RescamConfig):
+    """Word ids [L, N, T], mask [L, N, T] and one vocabulary per list, all of one padded size V.
+
+    Each list keeps its own dictionary (its word types, sorted), as if it were learned alone; V
+    and T are padded up to the config's buckets with unused entries ``<pad:i>``, so shapes repeat
+    across lists, iterations and trials and the compiled sweep is reused.  (Every list then has
+    the same V, so eq. 16 compares lists under the same Dirichlet smoothing.)"""
+    types = [sorted({w for u in lst for w in u}) for lst in word_lists]
+    V = _round_up(max(len(t) for t in types), cfg.iterative.vocab_bucket)
+    T = _round_up(max(len(u) for lst in word_lists for u in lst), cfg.iterative.words_bucket)
+    L, N = len(word_lists), len(word_lists[0])
+    ids, mask = np.zeros((L, N, T), np.int32), np.zeros((L, N, T), bool)
+    vocabs = []
+    for k, (lst, vocab) in enumerate(zip(word_lists, types)):
+        index = {w: i for i, w in enumerate(vocab)}
+        for n, utt in enumerate(lst):
+            ids[k, n, :len(utt)] = [index[w] for w in utt]
+            mask[k, n, :len(utt)] = True
+        vocabs.append(tuple(vocab) + tuple(f"<pad:{i}>" for i in range(V - len(vocab))))
+    return ids, mask, vocabs
+
+
+def learn_concepts(arrays, cfg: RescamConfig, ids, mask, vocabs, seed: int) -> Fit:
+    """Step (ii): the core kernel on all lists at once (vmapped over lists and chains)."""
+    cfg_g = cfg.model_copy(update={"inference": cfg.inference.model_copy(
+        update={"num_chains": cfg.iterative.chains})})
+    return fit(arrays, cfg_g, words=ids, word_mask=mask, vocab_size=len(vocabs[0]), seed=seed)
+
+
+# --------------------------------------------------------------------------------- (iii)
+def list_scores(result: Fit, ids: np.ndarray) -> list[float]:
+    """I^R (eq. 16) of every list, from its own posterior draws."""
+    scores = []
+    for k in range(ids.shape[0]):
+        s, _ = draws(result, k)
+        scores.append(mutual_information(s["C"], s["z"], s["phi"], ids[k]))
+    return scores
+
+
+def scene_location_words(result: Fit, k: int, ids: np.ndarray, vocab) -> list[str]:
+    """Per scene, the most frequent location word w_{n z_n} over the draws of list k."""
+    s, _ = draws(result, k)
+    w = location_word_ids(ids[k], s["z"])                 # [D, N]
+    return [vocab[Counter(w[:, n].tolist()).most_common(1)[0][0]] for n in range(w.shape[1])]
+
+
+# --------------------------------------------------------------------------------- (iv)
+def update_lm(sentences, location_words, cfg: RescamConfig, method: Method):
+    """Sec. 3.3.4: an n-gram over the selected list; with ``class_lm`` the location words form
+    one class and every other word its own.  Every syllable stays in the vocabulary, so the next
+    recognition can still spell words the lists have not found."""
+    lexicon_words = sorted({w for u in sentences for w in u})
+    vocab = sorted(set(build_lexicon(lexicon_words)))
+    classes = {w: LOCATION_CLASS for w in set(location_words)} if method.class_lm else None
+    return lm_from_config(cfg.recognition, sentences, vocab=vocab, word_to_class=classes), lexicon_words
+
+
+# --------------------------------------------------------------------------------- the loop
+def _iteration_record(g, result, scores, k, vocab, lists, loc_words, arrays, cfg, seconds):
+    from rescam.evaluation.metrics import adjusted_rand
+
+    s, _ = draws(result, k)
+    est = point_estimate(s, vocab, cfg.estimate.partition)
+    ari = (adjusted_rand(arrays.true_concept, est.partition)
+           if np.any(arrays.true_concept >= 0) else None)
+    return Iteration(
+        iteration=g, mutual_information=[float(x) for x in scores], selected=k,
+        lexicon=sorted(lists.lexicon(k)), location_words=loc_words,
+        concept_words=list(est.location_words),
+        concept_angles_deg=[float(np.degrees(a) % 360) for a in est.nu],
+        n_concepts=est.n_concepts, ari=None if ari is None else float(ari),
+        sentences=[list(u) for u in lists.words[k]], seconds=seconds)
+
+
+def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method = "rescam", *,
+                   seed: int | None = None, data_seed: int | None = None, base_dir=None,
+                   progress: bool = False, on_iteration=None) -> Algorithm1Result:
+    """Algorithm 1 on a scene set with the given method of Table 9 (see the module docstring).
+
+    ``seed`` (default ``inference.seed``) seeds the segmenter and the kernel, ``data_seed``
+    (default ``seed``) the simulated recognizer's lattices; the same seeds give the same result. ``on_iteration(Iteration)`` is called after each pass.
+    """
+    from rescam.learn import learn, learn_arrays, true_concepts
+
+    method = get_method(method)
+    seed = cfg.inference.seed if seed is None else int(seed)
+    if method.given_words:
+        return Algorithm1Result(method, [], learn(scene_set, cfg, seed=seed), None)
+    arrays = scene_set.to_arrays()
+    timer = _Timer()
+    with timer("recognition"):
+        phon = phoneme_lattices(scene_set, cfg, seed=seed if data_seed is None else int(data_seed),
+                                base_dir=base_dir)
+    n_lists = cfg.segmentation.lists if method.mutual_information else 1
+    seg = make_segmenter(cfg, units="syllable", lists=n_lists, seed=seed)
+    lm, lexicon_words, history = None, (), []
+    G = cfg.iterative.iterations
+    bar = _progress(G, method, progress)
+    for g in range(1, G + 1):
+        with timer("recognition"):      # (i) recognition + lattice conversion; segmentation below
+            lexicon, recs = recognize_lattices(phon, cfg, lm, lexicon_words)
+            syllables = [word_to_syllable_lattice(r.word_lattice, lexicon) for r in recs]
+        with timer("segmentation"):
+            # the lattice scores (acoustic + LM, divided over the syllables) weigh the paths
+            seg.settings = dataclasses.replace(seg.settings, lm_scale=cfg.iterative.segmentation_lm_scale)
+            seg.set_corpus(syllables)
+            seg.run()
+            lists = seg.lists()
+        with timer("concept_learning"):  # (ii)
+            ids, mask, vocabs = padded_arrays(lists.words, cfg)
+            result = learn_concepts(arrays, cfg, ids, mask, vocabs, seed=seed + g)
+        with timer("mi_lm"):             # (iii) + (iv)
+            scores = list_scores(result, ids)
+            k = int(np.argmax(scores))
+            loc_words = scene_location_words(result, k, ids, vocabs[k])
+            lm, lexicon_words = update_lm(lists.words[k], loc_words, cfg, method)
+            record = _iteration_record(g, result, scores, k, vocabs[k], lists, loc_words, arrays, cfg,
+                                       timer.take())
+        history.append(record)
+        if on_iteration is not None:
+            on_iteration(record)
+        if bar is not None:
+            bar.set_postfix(words=" ".join(record.concept_words[:6]))
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    # final iteration (Fig. 4C): word sequences by recognition only, then concept learning
+    with timer("recognition"):
+        final_words = recognize_words(phon, cfg, lm, lexicon_words)
+    with timer("concept_learning"):
+        ids, mask, vocabs = padded_arrays([final_words], cfg)
+        final_arrays = dataclasses.replace(arrays, words=ids[0], word_mask=mask[0], vocab=vocabs[0])
+        cfg_final = cfg.model_copy(update={"inference": cfg.inference.model_copy(
+            update={"num_chains": cfg.iterative.final_chains})})
+        final = learn_arrays(final_arrays, cfg_final, true_concepts(scene_set, arrays), seed=seed,
+                             method=method.name)
+    return Algorithm1Result(method, history, final, final_words, dict(timer.total))
+
+
+def _progress(total: int, method: Method, on: bool):
+    if not on or total == 0:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=f"Algorithm 1 ({method.label})", unit="iter")

@@ -1,0 +1,49 @@
+"""Mutual information I^R between concepts and location words, eq. (16) (paper section 3.3.3).
+
+    I^R = sum_n sum_s phi_{s,n} N_s log( phi_{s,n} / sum_s' phi_{s',n} N_s' )          (16)
+
+with ``phi_{s,n} = phi_s[w_{n, z_n}]`` the probability concept s gives scene n's location word and
+``N_s`` the share of scenes assigned to concept s.  Algorithm 1 step (iii) keeps the word list
+with the largest I^R.
+
+We evaluate eq. (16) on every posterior draw and average over draws: the sums over s make it
+invariant to label switching, so no label alignment is needed, and the average is the posterior
+mean of the criterion rather than its value at one point estimate.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["mutual_information", "mutual_information_draws", "location_word_ids"]
+
+
+def location_word_ids(words: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """``w[n, z_n]`` for draws: ``words`` [N, T] and ``z`` [..., N] -> [..., N]."""
+    n = np.arange(words.shape[0])
+    return words[n, z]
+
+
+def mutual_information_draws(C: np.ndarray, z: np.ndarray, phi: np.ndarray, words: np.ndarray,
+                             num_concepts: int | None = None) -> np.ndarray:
+    """Eq. (16) for each draw: ``C``, ``z`` [D, N], ``phi`` [D, S, V], ``words`` [N, T] -> [D].
+
+    Concepts with no scene have N_s = 0 and drop out of both sums, as in the paper.
+    """
+    C, z, phi = np.asarray(C), np.asarray(z), np.asarray(phi, np.float64)
+    D, N = C.shape
+    S = phi.shape[1] if num_concepts is None else num_concepts
+    share = np.zeros((D, S))
+    np.add.at(share, (np.repeat(np.arange(D), N), C.ravel()), 1.0 / N)       # N_s [D, S]
+    w = location_word_ids(np.asarray(words), z)                              # [D, N]
+    p = np.take_along_axis(phi, w[:, None, :], axis=2)                        # phi_{s,n} [D, S, N]
+    joint = p * share[:, :, None]
+    marginal = joint.sum(axis=1, keepdims=True)                              # sum_s' phi_{s'n} N_s'
+    with np.errstate(divide="ignore", invalid="ignore"):
+        terms = np.where(joint > 0, joint * np.log(p / marginal), 0.0)
+    return terms.sum(axis=(1, 2))
+
+
+def mutual_information(C, z, phi, words) -> float:
+    """Posterior mean of eq. (16) over the draws of one word list (see module docstring)."""
+    return float(np.mean(mutual_information_draws(C, z, phi, words)))

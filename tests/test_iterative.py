@@ -1,0 +1,126 @@
+"""Algorithm 1 (rescam.inference.iterative) on a small problem: the loop's bookkeeping, the methods
+of Table 9 as switches, selection by eq. (16), the LM update, determinism and the CLI."""
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from rescam.cli import app
+from rescam.config import load_config
+from rescam.inference.iterative import (LOCATION_CLASS, METHODS, get_method, padded_arrays, run_algorithm1,
+                                        update_lm)
+from rescam.lexicon.ngram import ClassNGramLM, KneserNeyLM
+from rescam.scenes import save_scenes
+from rescam.scenes.simulate import simulate_experiment1
+
+# small enough to run in seconds once compiled; not a test of learning quality
+SMALL = {"iterative": {"iterations": 2, "final_chains": 2},
+         "segmentation": {"lists": 3, "sweeps": 8, "warm_sweeps": 2},
+         "inference": {"num_warmup": 10, "num_samples": 20}}
+
+
+@pytest.fixture(scope="module")
+def scenes():
+    return simulate_experiment1(2, seed=5, per_concept=4)
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return load_config(overrides=SMALL)
+
+
+@pytest.fixture(scope="module")
+def rescam_run(scenes, cfg):
+    return run_algorithm1(scenes, cfg, "rescam", seed=3)
+
+
+def test_methods_are_the_switches_of_table9():
+    rows = {name: (m.mutual_information, m.class_lm, m.given_words) for name, m in METHODS.items()}
+    assert rows == {"baseline": (False, False, False), "mi": (True, False, False), "clm": (False, True, False),
+                    "rescam": (True, True, False), "truewords": (False, False, True)}
+    with pytest.raises(ValueError, match="method: unknown method 'nope'"):
+        get_method("nope")
+
+
+def test_padded_arrays_keep_one_dictionary_per_list():
+    cfg = load_config(overrides={"iterative": {"vocab_bucket": 4, "words_bucket": 4}})
+    lists = [[["a", "b"], ["c"]], [["x", "y", "z", "w", "v"], ["x"]]]
+    ids, mask, vocabs = padded_arrays(lists, cfg)
+    assert ids.shape == (2, 2, 8) and len(vocabs[0]) == len(vocabs[1]) == 8   # 5 types -> bucket 8
+    assert vocabs[0][:3] == ("a", "b", "c") and vocabs[0][3].startswith("<pad:")
+    for k, lst in enumerate(lists):
+        for n, utt in enumerate(lst):
+            assert [vocabs[k][i] for i in ids[k, n][mask[k, n]]] == utt
+
+
+def test_update_lm_puts_location_words_in_one_class():
+    cfg = load_config()
+    sentences = [["kokowa", "migi", "dane"], ["hidari", "desu"], ["kokowa", "mae"]]
+    lm, words = update_lm(sentences, ["migi", "hidari", "mae"], cfg, METHODS["rescam"])
+    assert isinstance(lm, ClassNGramLM) and words == sorted({w for s in sentences for w in s})
+    assert {lm.word_to_class[w] for w in ("migi", "hidari", "mae")} == {LOCATION_CLASS}
+    assert lm.word_to_class["kokowa"] == "kokowa"
+    # the class history makes "hidari" as likely after "kokowa" as its share of the class allows,
+    # although "kokowa hidari" never occurred
+    assert lm.logprob("hidari", ("kokowa",)) > lm.logprob("dane", ("kokowa",))
+    word_lm, _ = update_lm(sentences, ["migi"], cfg, METHODS["mi"])
+    assert isinstance(word_lm, KneserNeyLM)
+    assert np.isfinite(word_lm.logprob("ka", ()))          # every syllable stays recognisable
+
+
+def test_loop_records_every_iteration(rescam_run, scenes, cfg):
+    its = rescam_run.iterations
+    assert [it.iteration for it in its] == [1, 2]
+    for it in its:
+        assert len(it.mutual_information) == cfg.segmentation.lists
+        assert it.selected == int(np.argmax(it.mutual_information))            # step (iii)
+        assert len(it.sentences) == len(scenes.scenes) == len(it.location_words)
+        assert set(it.location_words) <= set(it.lexicon) == {w for u in it.sentences for w in u}
+        assert set(it.seconds) == {"recognition", "segmentation", "concept_learning", "mi_lm"}
+    m = rescam_run.final.metrics
+    assert m["method"] == "rescam" and -1 <= m["ari"] <= 1 and 0 <= m["par"] <= 1
+    assert len(rescam_run.final_words) == len(scenes.scenes)
+    # the final list is recognition only (Fig. 4C): every word is in the last LM's lexicon
+    lexicon = set(its[-1].lexicon)
+    from rescam.lexicon.recognition import syllable_lexicon
+    assert {w for u in rescam_run.final_words for w in u} <= lexicon | set(syllable_lexicon())
+
+
+def test_same_seed_same_result(rescam_run, scenes, cfg):
+    again = run_algorithm1(scenes, cfg, "rescam", seed=3)
+    assert [it.mutual_information for it in again.iterations] == [it.mutual_information
+                                                                  for it in rescam_run.iterations]
+    assert again.final_words == rescam_run.final_words
+    assert again.final.metrics["ari"] == rescam_run.final.metrics["ari"]
+
+
+def test_one_list_methods_do_not_select(scenes, cfg):
+    run = run_algorithm1(scenes, cfg, "baseline", seed=3)
+    assert all(len(it.mutual_information) == 1 and it.selected == 0 for it in run.iterations)
+
+
+def test_truewords_skips_the_loop(scenes, cfg):
+    run = run_algorithm1(scenes, cfg, "truewords", seed=3)
+    assert run.iterations == [] and run.final_words is None
+    assert run.final.metrics["location_words"]
+
+
+def test_cli_learn_writes_iterations(tmp_path, scenes):
+    data = tmp_path / "scenes.json"
+    save_scenes(scenes, data)
+    config = tmp_path / "small.toml"
+    config.write_text("[iterative]\niterations = 1\nfinal_chains = 2\n[segmentation]\nlists = 2\nsweeps = 5\n"
+                      "warm_sweeps = 2\n[inference]\nnum_warmup = 10\nnum_samples = 20\n")
+    res = CliRunner().invoke(app, ["learn", "--data", str(data), "--method", "mi", "--out", str(tmp_path / "run"),
+                                   "--config", str(config)])
+    assert res.exit_code == 0, res.output
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["method"] == "mi" and len(metrics["iterations"]) == 1
+    assert len(metrics["mutual_information"][0]) == 2
+    its = json.loads((tmp_path / "run" / "iterations.json").read_text())
+    assert len(its[0]["sentences"]) == len(scenes.scenes)
+    assert len((tmp_path / "run" / "final_words.txt").read_text().splitlines()) == len(scenes.scenes)
+    bad = CliRunner().invoke(app, ["learn", "--data", str(data), "--method", "xyz", "--out", str(tmp_path / "r2")])
+    assert bad.exit_code == 2 and "unknown method 'xyz'" in bad.output

@@ -1,0 +1,81 @@
+"""Eq. (16), the list-selection criterion of Algorithm 1 step (iii)."""
+
+import numpy as np
+import pytest
+
+from rescam.inference.mutual_information import mutual_information, mutual_information_draws
+
+
+def _loop_eq16(C, z, phi, words):
+    """Eq. (16) written term by term, as in the paper."""
+    N = len(C)
+    share = {s: np.mean(C == s) for s in set(C.tolist())}
+    total = 0.0
+    for n in range(N):
+        w = words[n, z[n]]
+        marginal = sum(phi[s, w] * share[s] for s in share)
+        for s in share:
+            total += phi[s, w] * share[s] * np.log(phi[s, w] / marginal)
+    return total
+
+
+def test_matches_term_by_term_formula():
+    rng = np.random.default_rng(0)
+    D, N, S, V, T = 5, 12, 4, 7, 3
+    C = rng.integers(0, S, (D, N))
+    z = rng.integers(0, T, (D, N))
+    phi = rng.dirichlet(np.ones(V), (D, S))
+    words = rng.integers(0, V, (N, T))
+    got = mutual_information_draws(C, z, phi, words)
+    want = [_loop_eq16(C[d], z[d], phi[d], words) for d in range(D)]
+    np.testing.assert_allclose(got, want, rtol=1e-10)
+
+
+def test_zero_when_words_do_not_depend_on_concepts():
+    """All concepts with one word distribution: phi_sn / sum_s' phi_s'n N_s' = 1, so I^R = 0."""
+    rng = np.random.default_rng(1)
+    C = rng.integers(0, 3, (1, 20))
+    phi = np.tile(rng.dirichlet(np.ones(6)), (1, 3, 1))
+    words = rng.integers(0, 6, (20, 2))
+    assert mutual_information(C, np.zeros((1, 20), int), phi, words) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_one_word_per_concept_gives_share_entropy_per_scene():
+    """phi_s one-hot on concept s's own word: each scene contributes N_s log(1 / N_s)."""
+    C = np.array([[0] * 6 + [1] * 3 + [2] * 3])
+    words = C.T.copy()                             # scene n says the word of its concept
+    phi = np.eye(3)[None]
+    share = np.array([0.5, 0.25, 0.25])
+    want = sum(share[c] * np.log(1 / share[c]) for c in C[0])
+    assert mutual_information(C, np.zeros((1, 12), int), phi, words) == pytest.approx(want, rel=1e-12)
+
+
+def test_invariant_to_label_switching_and_empty_concepts():
+    rng = np.random.default_rng(2)
+    C = rng.integers(0, 3, (1, 15))
+    phi = rng.dirichlet(np.ones(5), (1, 5))        # concepts 3, 4 are empty
+    words = rng.integers(0, 5, (15, 2))
+    z = rng.integers(0, 2, (1, 15))
+    perm = np.array([4, 2, 0, 1, 3])               # new label of old label s
+    C2 = perm[C]
+    phi2 = np.empty_like(phi)
+    phi2[0, perm] = phi[0]
+    assert mutual_information(C2, z, phi2, words) == pytest.approx(mutual_information(C, z, phi, words))
+    phi3 = phi.copy()
+    phi3[0, 3:] = rng.dirichlet(np.ones(5), 2)     # what empty concepts hold does not matter
+    assert mutual_information(C, z, phi3, words) == pytest.approx(mutual_information(C, z, phi, words))
+
+
+def test_consistent_words_score_higher_than_split_words():
+    """The reason for step (iii): a list that spells each location word one way beats a list in
+    which recognition errors split one word into two spellings across scenes."""
+    C = np.repeat(np.arange(2), 10)[None]
+    good = C.T.copy()                                          # words 0, 1
+    bad = good.copy()
+    bad[::2, 0] += 2                                           # every other scene: spellings 2, 3
+    def phi_for(words):
+        counts = np.full((2, 4), 0.1)
+        np.add.at(counts, (C[0], words[:, 0]), 1.0)
+        return (counts / counts.sum(1, keepdims=True))[None]
+    z = np.zeros((1, 20), int)
+    assert mutual_information(C, z, phi_for(good), good) > mutual_information(C, z, phi_for(bad), bad)
