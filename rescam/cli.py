@@ -45,7 +45,8 @@ def simulate(
 @app.command()
 def learn(
     data: Path = typer.Option(..., help="Scene file (rescam-scenes/1 JSON)."),
-    method: str = typer.Option("truewords", help="Method of Table 9 (available: truewords)."),
+    method: str = typer.Option("truewords", help="Method of Table 9: baseline, mi, clm, rescam (Algorithm 1) "
+                                                 "or truewords (the transcripts are the words)."),
     out: Path = typer.Option(..., help="Run directory to write (metrics.json, posterior.nc, ...)."),
     config: Optional[Path] = typer.Option(None, help="TOML config (default: the paper's settings)."),
     seed: Optional[int] = typer.Option(None, help="Random seed (default: inference.seed of the config)."),
@@ -62,7 +63,7 @@ def learn(
         if seed is not None:
             overrides["inference.seed"] = seed
         cfg = load_config(config, overrides)
-        result = run_learn(load_scenes(data), cfg, method)
+        result = run_learn(load_scenes(data), cfg, method, base_dir=data.parent, progress=True)
     except _USER_ERRORS as err:
         _fail(err)
     paths = write_run(result, out, cfg)
@@ -89,12 +90,13 @@ def demo(
     out: Path = typer.Option(Path("runs/demo"), help="Where the demo writes its data and run."),
     candidates: int = typer.Option(3, help="J of the simulated Experiment I."),
     seed: int = typer.Option(0, help="Seed of the data and the sampler."),
+    method: str = typer.Option("rescam", help="Method of Table 9 (default: ReSCAM, Algorithm 1)."),
 ):
-    """The main job on built-in data: simulate Experiment I and learn it with TRUEWORDS."""
+    """The main job on built-in data: simulate Experiment I and learn it with ReSCAM (Algorithm 1)."""
     out.mkdir(parents=True, exist_ok=True)
     data = out / "experiment1.json"
     simulate(experiment=1, candidates=candidates, seed=seed, out=data)
-    learn(data=data, method="truewords", out=out / "truewords", config=None, seed=seed, chains=None)
+    learn(data=data, method=method, out=out / method, config=None, seed=seed, chains=None)
 
 
 @app.command(name="config")
@@ -109,6 +111,51 @@ def show_config(
     except _USER_ERRORS as err:
         _fail(err)
 
+
+@app.command()
+def experiment(
+    config: Path = typer.Argument(..., help="Experiment TOML: [experiment], optional [rescam] and [language]."),
+    out: Path = typer.Option(..., help="Results directory (trials.jsonl, table.csv, ...); rerun to resume."),
+    trials: Optional[int] = typer.Option(None, help="Trials per (method, J) (default: the config's)."),
+    workers: Optional[int] = typer.Option(None, help="Local worker processes (default: one per CPU core)."),
+    scheduler: Optional[str] = typer.Option(None, help="Dask scheduler address (tcp://HOST:8786) instead "
+                                                      "of local workers."),
+    force: bool = typer.Option(False, "--force", help="Run even if --out holds a different experiment's results."),
+    progress: bool = typer.Option(True, help="Show a progress bar."),
+    methods: Optional[list[str]] = typer.Option(None, "--method", help="Run only these methods (repeatable)."),
+    candidates: Optional[list[int]] = typer.Option(None, "--candidates", help="Run only these J (repeatable)."),
+):
+    """Experiment I as a grid: methods x J x trials, one row per trial, resumable (docs/experiments.md)."""
+    import json
+
+    from rescam.grid import run_grid
+
+    try:
+        table = run_grid(config, out, trials=trials, workers=workers, scheduler=scheduler,
+                         progress=progress, force=force, methods=methods, candidates=candidates)
+    except _USER_ERRORS as err:
+        _fail(err)
+    _print_grid_summary(table)
+    for label, name in (("table", "table.csv"), ("rows", "trials.jsonl"), ("failures", "failures.jsonl"),
+                        ("progress", "progress.json"), ("experiment", "experiment.toml")):
+        typer.echo(f"{label:>10}: {out / name}")
+    state = json.loads((out / "progress.json").read_text())
+    if state["done"] < state["total"]:
+        typer.echo(f"{state['total'] - state['done']} of {state['total']} trials not finished "
+                   f"({state['failed']} failed, see failures.jsonl); rerun to retry them", err=True)
+        raise typer.Exit(1)
+
+
+def _print_grid_summary(table) -> None:
+    import pandas as pd
+
+    metrics = ["ari", "par", "reference_accuracy"]
+    values = table[metrics].apply(pd.to_numeric, errors="coerce").assign(
+        method=table["method"], J=table["n_candidates"])
+    typer.echo(f"{'method':<10} {'J':>3} {'n':>4} {'ARI':>7} {'PAR':>7} {'ref.acc':>7}")
+    for (method, j), g in values.groupby(["method", "J"], sort=False):
+        means = " ".join("      -" if pd.isna(v) else f"{v:7.3f}" for v in g[metrics].mean())
+        typer.echo(f"{method:<10} {j:>3} {len(g):>4} {means}")
 
 
 _LATTICE_FORMATS = {".slf": "slf", ".lat": "slf", ".htk": "slf", ".fst": "fst", ".txt": "fst"}
@@ -267,6 +314,23 @@ def locate(
     png = save_heatmap(res, out or run_dir / f"locate_{word}.png")
     typer.echo(json.dumps(res.to_dict(), indent=2, default=float))
     typer.echo(f"heat map: {png}")
+
+
+@app.command()
+def report(
+    results: Path = typer.Argument(..., metavar="DIR", help="Results directory of a grid run (holds trials.jsonl)."),
+    out: Optional[Path] = typer.Option(None, help="Report directory (default: DIR/report)."),
+    trial: Optional[str] = typer.Option(None, help="Trial of Fig. 8 and Table 10 as METHOD:J:TRIAL, e.g. "
+                                                   "rescam:3:0 (default: ReSCAM, smallest J, lowest trial)."),
+):
+    """Grid report: mean/sd table, Tukey's tests, Figs. 8-9, Table 10, compute time (report.md)."""
+    from rescam.evaluation.report import write_report
+
+    try:
+        path = write_report(results, out, trial=trial)
+    except _USER_ERRORS as err:
+        _fail(err)
+    typer.echo(str(path))
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,0 +1,282 @@
+"""The experiment grid (rescam.grid, `rescam experiment`): config errors naming the key, cell order,
+seeds, resume (finished rows kept, a cut last line dropped, failures retried), the stored-experiment
+check, Dask, SIGKILL of the runner, and one real smoke grid end to end.
+
+Most tests inject the cheap trial functions of tests/_grid_trials.py."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from _grid_trials import fake_trial
+from rescam.cli import app
+from rescam.config import ConfigError, RescamConfig
+from rescam.grid import (TRIAL_FN_ENV, Cell, cells, experiment_from_dict, experiment_to_toml, load_experiment,
+                         read_rows, run_grid)
+from rescam.scenes.simulate import six_concepts_spec
+from rescam.trial import data_seed, trial_seed
+
+REPO = Path(__file__).resolve().parents[1]
+TESTS = REPO / "tests"
+runner = CliRunner()
+
+
+def _table(**over) -> dict:
+    return {"name": "test", "methods": ["baseline", "mi", "truewords"], "candidates": [3, 5], "trials": 3,
+            "base_seed": 0, **over}
+
+
+def _exp(**over):
+    return experiment_from_dict({"experiment": _table(**over), "rescam": {"iterative": {"iterations": 2}}})
+
+
+def _write(path: Path, extra: str = "", **over) -> Path:
+    lines = ["[experiment]", *(f"{k} = {json.dumps(v)}" for k, v in _table(**over).items()), extra]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _run(exp, out, **kw):
+    return run_grid(exp, out, workers=1, progress=False, trial_fn=kw.pop("trial_fn", fake_trial), **kw)
+
+
+def _csv(out: Path) -> pd.DataFrame:
+    return pd.read_csv(out / "table.csv").drop(columns=["seconds", "phase_seconds"])
+
+
+def _same_tables(a: Path, b: Path) -> None:
+    pd.testing.assert_frame_equal(_csv(a), _csv(b))
+
+
+# --- config -------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("over, extra, expected", [
+    ({"methods": ["baseline", "nope"]}, "", "experiment.methods.1: Input should be 'baseline'"),
+    ({"candidates": [3, 0]}, "", "experiment.candidates.1: Input should be greater than or equal to 1"),
+    ({"candidates": [3, 3]}, "", "experiment.candidates: duplicate values [3]"),
+    ({"trials": 0}, "", "experiment.trials: Input should be greater than or equal to 1"),
+    ({}, "[rescam.iterative]\nfoo = 1", "rescam.iterative.foo: unknown key"),
+    ({}, "[rescam.priors.kappa]\nfamily = 'weibull'", "rescam.priors.kappa.family: unknown prior family"),
+    ({}, "[lang]\nname = 'x'", "lang: unknown key"),
+    ({"config": "missing.toml"}, "", "experiment.config: file not found"),
+])
+def test_config_errors_name_the_key(tmp_path, over, extra, expected):
+    with pytest.raises(ConfigError) as err:
+        load_experiment(_write(tmp_path / "e.toml", extra, **over))
+    assert expected in str(err.value) and str(err.value).startswith(str(tmp_path / "e.toml"))
+
+
+def test_config_file_is_the_base_of_the_overrides(tmp_path):
+    (tmp_path / "base.toml").write_text("[iterative]\niterations = 3\nchains = 2\n")
+    exp = load_experiment(_write(tmp_path / "e.toml", "[rescam.iterative]\niterations = 7", config="base.toml"))
+    assert (exp.rescam.iterative.iterations, exp.rescam.iterative.chains) == (7, 2)
+
+
+def test_shipped_configs():
+    paper = load_experiment(REPO / "configs/experiment1.toml")
+    assert paper.experiment.methods == ["baseline", "mi", "clm", "rescam", "truewords"]
+    assert (paper.experiment.candidates, paper.experiment.trials) == ([3, 5, 10, 15, 20], 50)
+    assert paper.rescam == RescamConfig() and paper.language is None and len(cells(paper)) == 1250
+    smoke = load_experiment(REPO / "configs/experiment1_smoke.toml")
+    assert len(cells(smoke)) == 4 and smoke.rescam.iterative.iterations == 1
+
+
+def test_experiment_toml_round_trip(tmp_path):
+    exp = experiment_from_dict({"experiment": _table(per_concept=4),
+                                "language": six_concepts_spec().model_dump(mode="json")})
+    (tmp_path / "x.toml").write_text(experiment_to_toml(exp))
+    assert load_experiment(tmp_path / "x.toml") == exp
+
+
+# --- cells and seeds ----------------------------------------------------------------------------
+
+def test_cell_order_interleaves_methods_within_j():
+    got = cells(_exp(trials=2))
+    assert got[:6] == [Cell("baseline", 3, 0), Cell("mi", 3, 0), Cell("truewords", 3, 0),
+                       Cell("baseline", 3, 1), Cell("mi", 3, 1), Cell("truewords", 3, 1)]
+    assert got[6] == Cell("baseline", 5, 0) and len(got) == len(set(got)) == 12
+
+
+def test_seeds_are_stable_paired_and_distinct():
+    assert (trial_seed(0, "rescam", 3, 0), data_seed(0, 3, 0)) == (1847579642, 1493495744)
+    grid = cells(load_experiment(REPO / "configs/experiment1.toml"))
+    assert len({trial_seed(0, *c) for c in grid}) == len(grid)
+    assert len({data_seed(0, c.n_candidates, c.trial) for c in grid}) == 5 * 50
+    assert data_seed(0, 3, 7) != data_seed(1, 3, 7) and trial_seed(0, "mi", 3, 7) != trial_seed(0, "clm", 3, 7)
+
+
+# --- resume, failures, mismatch -----------------------------------------------------------------
+
+def test_resume_skips_finished_rows(tmp_path):
+    _run(_exp(), tmp_path / "ref")
+    _run(_exp(), tmp_path / "a", trials=1)
+    first = (tmp_path / "a/trials.jsonl").read_text()
+    table = _run(_exp(), tmp_path / "a")
+    text = (tmp_path / "a/trials.jsonl").read_text()
+    assert text.startswith(first) and len(text.splitlines()) == len(table) == 18
+    _same_tables(tmp_path / "a", tmp_path / "ref")
+    assert (tmp_path / "a/table.csv").read_text() != (tmp_path / "ref/table.csv").read_text()  # timings only
+    assert table["iterations"].eq(2).all() and table["concept_sizes"].map(len).eq(4).all()
+
+
+def test_cut_last_line_is_dropped(tmp_path):
+    _run(_exp(), tmp_path / "ref")
+    _run(_exp(), tmp_path / "a")
+    path = tmp_path / "a/trials.jsonl"
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join(lines[:-3]) + "\n" + lines[-3][:25])       # SIGKILL mid-write
+    assert len(read_rows(tmp_path / "a")) == 15
+    _run(_exp(), tmp_path / "a")
+    assert len(read_rows(tmp_path / "a")) == len(path.read_text().splitlines()) == 18
+    _same_tables(tmp_path / "a", tmp_path / "ref")
+    path.write_text("garbage\n" + path.read_text())
+    with pytest.raises(ValueError, match="trials.jsonl:1: malformed row"):
+        read_rows(tmp_path / "a")
+
+
+def test_failed_trial_is_recorded_and_retried(tmp_path, monkeypatch):
+    monkeypatch.setenv("GRID_TEST_FAIL", "mi:5:1")
+    table = _run(_exp(), tmp_path / "a")
+    assert len(table) == 17 and ("mi", 5, 1) not in {(r["method"], r["n_candidates"], r["trial"])
+                                                      for r in read_rows(tmp_path / "a")}
+    (fail,) = [json.loads(line) for line in (tmp_path / "a/failures.jsonl").read_text().splitlines()]
+    assert [fail[k] for k in ("method", "n_candidates", "trial", "seed")] == ["mi", 5, 1, trial_seed(0, "mi", 5, 1)]
+    assert fail["error"] == "RuntimeError: injected failure" and "fake_trial" in fail["traceback"]
+    assert json.loads((tmp_path / "a/progress.json").read_text())["failed"] == 1
+    monkeypatch.delenv("GRID_TEST_FAIL")
+    _run(_exp(), tmp_path / "a")
+    _run(_exp(), tmp_path / "ref")
+    _same_tables(tmp_path / "a", tmp_path / "ref")
+
+
+def test_other_experiment_refused_unless_forced(tmp_path):
+    _run(_exp(), tmp_path / "a")
+    differ = r"differs in experiment.base_seed, rescam.iterative.iterations\);.*--force"
+    with pytest.raises(ConfigError, match=differ):
+        run_grid(experiment_from_dict({"experiment": _table(base_seed=1)}), tmp_path / "a", workers=1,
+                 progress=False, trial_fn=fake_trial)
+    assert len(_run(_exp(trials=4), tmp_path / "a")) == 24                  # trials may change
+    assert len(_run(_exp(methods=["clm"]), tmp_path / "a", force=True)) == 30
+
+
+def test_cli_errors_and_exit_codes(tmp_path, monkeypatch):
+    res = runner.invoke(app, ["experiment", "--help"])
+    assert res.exit_code == 0 and "--scheduler" in res.output
+    bad = _write(tmp_path / "bad.toml", methods=["nope"])
+    res = runner.invoke(app, ["experiment", str(bad), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and res.output.startswith("error: ") and "experiment.methods.0" in res.output
+    assert not (tmp_path / "o").exists()
+    monkeypatch.setenv(TRIAL_FN_ENV, "_grid_trials:fake_trial")
+    monkeypatch.setenv("GRID_TEST_FAIL", "baseline:3:0")
+    good = _write(tmp_path / "good.toml")
+    res = runner.invoke(app, ["experiment", str(good), "--out", str(tmp_path / "o"), "--workers", "1",
+                              "--no-progress"])
+    assert res.exit_code == 1 and "1 of 18 trials not finished" in res.output and "truewords" in res.output
+    monkeypatch.delenv("GRID_TEST_FAIL")
+    res = runner.invoke(app, ["experiment", str(good), "--out", str(tmp_path / "o"), "--workers", "1",
+                              "--no-progress", "--trials", "4"])
+    assert res.exit_code == 0 and "baseline     3    4" in res.output
+    res = runner.invoke(app, ["experiment", str(good), "--out", str(tmp_path / "o"), "--workers", "0"])
+    assert res.exit_code == 2 and "workers: must be >= 1" in res.output
+
+
+# --- Dask and processes -------------------------------------------------------------------------
+
+def test_dask_gives_the_local_table(tmp_path):
+    from distributed import Client, LocalCluster
+
+    _run(_exp(), tmp_path / "local")
+    with LocalCluster(n_workers=2, processes=False, threads_per_worker=1, dashboard_address=None) as cluster:
+        run_grid(_exp(), tmp_path / "address", scheduler=cluster.scheduler_address, progress=False,
+                 trial_fn=fake_trial)
+        with Client(cluster) as client:
+            run_grid(_exp(), tmp_path / "client", scheduler=client, progress=False, trial_fn=fake_trial)
+            assert client.status == "running"                      # a caller's client stays open
+    _same_tables(tmp_path / "address", tmp_path / "local")
+    _same_tables(tmp_path / "client", tmp_path / "local")
+
+
+def _stat(pid: int) -> list[str] | None:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+
+
+def _children(pid: int) -> list[int]:
+    stats = {int(p.name): _stat(int(p.name)) for p in Path("/proc").iterdir() if p.name.isdigit()}
+    return [child for child, st in stats.items() if st and int(st[1]) == pid]
+
+
+def _alive(pid: int) -> bool:
+    st = _stat(pid)
+    return st is not None and st[0] != "Z"
+
+
+def _rows(out: Path) -> int:
+    path = out / "trials.jsonl"
+    return len(path.read_text().splitlines()) if path.exists() else 0
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_sigkill_leaves_no_workers_and_resumes(tmp_path):
+    """Killed while both workers are in a 120 s trial: they must exit at once, not finish it."""
+    config = _write(tmp_path / "grid.toml", methods=["baseline", "mi"], trials=4)      # 16 cells
+    out = tmp_path / "out"
+    env = {**os.environ, TRIAL_FN_ENV: "_grid_trials:slow_trial",
+           "PYTHONPATH": os.pathsep.join(filter(None, [str(TESTS), os.environ.get("PYTHONPATH")]))}
+    cmd = [sys.executable, "-m", "rescam.cli", "experiment", str(config), "--out", str(out), "--workers", "2",
+           "--no-progress"]
+    with open(tmp_path / "log1", "w") as log:
+        proc = subprocess.Popen(cmd, env={**env, "GRID_TEST_SLEEP": "120"}, stdout=log, stderr=log)
+    workers: list[int] = []
+    try:
+        deadline = time.monotonic() + 120
+        while _rows(out) < 2:
+            assert proc.poll() is None and time.monotonic() < deadline, (tmp_path / "log1").read_text()
+            time.sleep(0.05)
+        time.sleep(0.5)                               # both workers are in trial 1 now
+        workers = _children(proc.pid)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        assert len(workers) >= 2 and _rows(out) == 2
+        deadline = time.monotonic() + 10
+        while any(map(_alive, workers)) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not [w for w in workers if _alive(w)], "workers outlived their parent"
+    finally:
+        for pid in [proc.pid, *workers]:
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)
+    subprocess.run(cmd, env=env, check=True, timeout=300, capture_output=True)
+    _run(load_experiment(config), tmp_path / "ref")
+    assert len(read_rows(out)) == _rows(out) == 16
+    _same_tables(out, tmp_path / "ref")
+
+
+# --- one real grid ------------------------------------------------------------------------------
+
+def test_smoke_grid_end_to_end(tmp_path, monkeypatch):
+    """configs/experiment1_smoke.toml with the real run_trial (JAX; ~25 s with a warm compile cache)."""
+    monkeypatch.delenv(TRIAL_FN_ENV, raising=False)
+    res = runner.invoke(app, ["experiment", str(REPO / "configs/experiment1_smoke.toml"), "--out",
+                              str(tmp_path), "--workers", "1", "--no-progress"])
+    assert res.exit_code == 0, res.output
+    rows = read_rows(tmp_path)
+    assert sorted((r["method"], r["n_candidates"], r["trial"]) for r in rows) == [
+        ("baseline", 3, 0), ("baseline", 3, 1), ("truewords", 3, 0), ("truewords", 3, 1)]
+    assert all(-1 <= r["ari"] <= 1 and 0 <= r["reference_accuracy"] <= 1 for r in rows)
+    assert all(r["data_seed"] == data_seed(0, 3, r["trial"]) for r in rows)
+    truewords = [r for r in rows if r["method"] == "truewords"]
+    assert all(r["iteration_words"] == [] for r in truewords)
+    assert "truewords" in res.output and len(pd.read_csv(tmp_path / "table.csv")) == 4
