@@ -133,10 +133,19 @@ class _Timer:
 
 # --------------------------------------------------------------------------------- (i)
 def recognize_lattices(phon, cfg: RescamConfig, lm, words):
-    """Speech recognition with LM ``lm`` over a lexicon of every syllable plus ``words``."""
+    """Speech recognition with LM ``lm`` over a lexicon of every syllable plus ``words``; the word
+    lattices keep the paths within ``iterative.lattice_beam`` of the best, as a recognizer's beam
+    search would (the LM composition otherwise multiplies the paths by the LM states: at J=3 about
+    3x the segments of the uniform-LM lattices, and 3x the segmentation time)."""
     lexicon = Lexicon(build_lexicon(words))
     lm = lm or _uniform_lm()
-    return lexicon, recognize_corpus(phon, lexicon, lm, **recognition_kwargs(cfg.recognition))
+    recs = recognize_corpus(phon, lexicon, lm, **recognition_kwargs(cfg.recognition))
+    beam = cfg.iterative.lattice_beam
+    if beam is not None:
+        r = cfg.recognition
+        recs = [dataclasses.replace(x, word_lattice=x.word_lattice.prune(
+            beam=beam, acoustic_scale=r.acoustic_scale, lm_scale=r.lm_scale)) for x in recs]
+    return lexicon, recs
 
 
 def _uniform_lm():

@@ -25,7 +25,8 @@ import threading
 import time
 import tomllib
 import traceback
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import closing, contextmanager, nullcontext
 from pathlib import Path
 from typing import Annotated, Any, Callable, Iterator, Literal, NamedTuple
@@ -45,6 +46,9 @@ __all__ = ["ExperimentConfig", "ExperimentTable", "Cell", "load_experiment", "ex
 
 TRIALS, FAILURES, EXPERIMENT, TABLE, PROGRESS = (
     "trials.jsonl", "failures.jsonl", "experiment.toml", "table.csv", "progress.json")
+
+#: Trials a local worker process runs before it is replaced (bounds its memory, see _new_pool).
+TASKS_PER_WORKER = 4
 
 #: Testing hook: ``module:function`` of a cheap trial function used when ``trial_fn`` is not given.
 TRIAL_FN_ENV = "RESCAM_GRID_TRIAL_FN"
@@ -300,15 +304,37 @@ def _in_process(fn: TrialFn, jobs: Jobs) -> Iterator[tuple[Cell, Future]]:
         yield cell, fut
 
 
+def _new_pool(workers: int) -> ProcessPoolExecutor:
+    # workers are replaced after TASKS_PER_WORKER trials: every MCMC.run leaves compiled programs
+    # in JAX's in-memory caches, so a long-lived worker's memory only grows
+    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_exit_with_parent, initargs=(os.getpid(),),
+                               max_tasks_per_child=TASKS_PER_WORKER)
+
+
 def _local_pool(fn: TrialFn, jobs: Jobs, workers: int) -> Iterator[tuple[Cell, Future]]:
-    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_exit_with_parent, initargs=(os.getpid(),))
+    """At most ``workers`` trials in flight; if a worker dies (the pool breaks), only the trials in
+    flight fail and a fresh pool takes the rest."""
+    todo, running, pool = list(reversed(jobs)), {}, None
     try:
-        futures = {pool.submit(fn, **kwargs): cell for cell, kwargs in jobs}
-        for fut in as_completed(futures):
-            yield futures[fut], fut
+        while todo or running:
+            if pool is None:
+                pool = _new_pool(workers)
+            while todo and len(running) < workers:
+                cell, kwargs = todo.pop()
+                running[pool.submit(fn, **kwargs)] = (cell, pool)
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            broken = False
+            for fut in done:
+                cell, owner = running.pop(fut)
+                broken |= owner is pool and isinstance(fut.exception(), BrokenProcessPool)
+                yield cell, fut
+            if broken:
+                pool.shutdown(cancel_futures=True)
+                pool = None
     finally:
-        pool.shutdown(cancel_futures=True)
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
 
 
 @contextmanager

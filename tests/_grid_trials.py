@@ -31,3 +31,11 @@ def slow_trial(method, n_candidates, trial, base_seed, config, language=None, pe
     """fake_trial after a sleep: 0.3 s in trial 0, $GRID_TEST_SLEEP s (default 0.3) in the others."""
     time.sleep(0.3 if trial == 0 else float(os.environ.get("GRID_TEST_SLEEP", "0.3")))
     return fake_trial(method, n_candidates, trial, base_seed, config, language, per_concept)
+
+
+def crash_trial(method, n_candidates, trial, base_seed, config, language=None, per_concept=None):
+    """fake_trial, except that the cell $GRID_TEST_CRASH (method:J:trial) kills its worker process."""
+    if os.environ.get("GRID_TEST_CRASH") == f"{method}:{n_candidates}:{trial}":
+        os._exit(3)
+    time.sleep(0.2)
+    return fake_trial(method, n_candidates, trial, base_seed, config, language, per_concept)

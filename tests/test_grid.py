@@ -280,3 +280,39 @@ def test_smoke_grid_end_to_end(tmp_path, monkeypatch):
     truewords = [r for r in rows if r["method"] == "truewords"]
     assert all(r["iteration_words"] == [] for r in truewords)
     assert "truewords" in res.output and len(pd.read_csv(tmp_path / "table.csv")) == 4
+
+
+def test_sub_grid_runs_only_its_cells_and_the_full_grid_completes_it(tmp_path):
+    """--candidates / --method: a sub-grid into the same directory; the full grid then skips it and
+    ends with the same table as a grid run in one go."""
+    exp = _exp()
+    sub = _run(exp, tmp_path / "a", candidates=[5], methods=["mi"])
+    assert sorted(set(zip(sub["method"], sub["n_candidates"]))) == [("mi", 5)] and len(sub) == 3
+    _run(exp, tmp_path / "a")
+    _run(exp, tmp_path / "b")
+    _same_tables(tmp_path / "a", tmp_path / "b")
+    with pytest.raises(ValueError, match=r"candidates: \[7\] not in the experiment's candidates \[3, 5\]"):
+        _run(exp, tmp_path / "c", candidates=[7])
+    res = runner.invoke(app, ["experiment", str(_write(tmp_path / "g.toml")), "--out", str(tmp_path / "d"),
+                              "--candidates", "3", "--method", "truewords", "--workers", "1", "--no-progress"],
+                        env={TRIAL_FN_ENV: "_grid_trials:fake_trial"})
+    assert res.exit_code == 0, res.output
+    assert {(r["method"], r["n_candidates"]) for r in read_rows(tmp_path / "d")} == {("truewords", 3)}
+
+
+def test_a_dying_worker_fails_only_the_trials_in_flight(tmp_path, monkeypatch):
+    """A worker killed mid-trial (e.g. by the OOM killer) breaks its pool: the trials then in flight
+    are recorded as failed, a fresh pool runs the rest, and a rerun completes the grid."""
+    from _grid_trials import crash_trial
+
+    monkeypatch.setenv("GRID_TEST_CRASH", "mi:3:1")
+    exp = _exp()
+    run_grid(exp, tmp_path / "a", workers=2, progress=False, trial_fn=crash_trial)
+    failed = {(f["method"], f["n_candidates"], f["trial"])
+              for f in map(json.loads, (tmp_path / "a" / "failures.jsonl").read_text().splitlines())}
+    assert ("mi", 3, 1) in failed and len(failed) <= 2          # the crash and at most its neighbour
+    assert len(read_rows(tmp_path / "a")) == len(cells(exp)) - len(failed)
+    monkeypatch.delenv("GRID_TEST_CRASH")
+    run_grid(exp, tmp_path / "a", workers=2, progress=False, trial_fn=crash_trial)
+    _run(exp, tmp_path / "b")
+    _same_tables(tmp_path / "a", tmp_path / "b")
