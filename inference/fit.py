@@ -7,6 +7,7 @@ data; :func:`convergence` gives R-hat / ESS of the permutation-invariant quantit
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 
@@ -82,10 +83,7 @@ def fit(arrays: SceneArrays, cfg: RescamConfig, *, words=None, word_mask=None, v
     inf = cfg.inference
     hyper = Hyper(cfg, int(vocab_size or arrays.vocab_size))
     kwargs = model_kwargs(arrays, hyper, words, word_mask)
-    mcmc = MCMC(
-        ReSCAMGibbs(rescam_model), num_warmup=inf.num_warmup, num_samples=inf.num_samples,
-        num_chains=inf.num_chains, chain_method="vectorized", progress_bar=False,
-    )
+    mcmc = _mcmc(inf.num_warmup, inf.num_samples, inf.num_chains)
     key = jax.random.PRNGKey(inf.seed if seed is None else seed)
     start = time.perf_counter()
     mcmc.run(key, extra_fields=STATS, **kwargs)
@@ -93,6 +91,16 @@ def fit(arrays: SceneArrays, cfg: RescamConfig, *, words=None, word_mask=None, v
     stats = {k: np.asarray(v) for k, v in mcmc.get_extra_fields(group_by_chain=True).items()}
     n_lists = kwargs["w"].shape[0] if kwargs["w"].ndim == 3 else None
     return Fit(samples, stats, hyper, n_lists, time.perf_counter() - start)
+
+
+@functools.lru_cache(maxsize=16)
+def _mcmc(num_warmup: int, num_samples: int, num_chains: int) -> MCMC:
+    """One ``MCMC`` per run length, reused: with ``jit_model_args`` the data (and the static
+    ``Hyper``) are arguments of the sampling loop, so a second fit of the same shape in this
+    process reuses the traced and compiled loop (Algorithm 1 fits K lists 21 times per trial), and
+    a new process reads it from the persistent cache. Each ``run`` starts fresh chains."""
+    return MCMC(ReSCAMGibbs(rescam_model), num_warmup=num_warmup, num_samples=num_samples,
+                num_chains=num_chains, chain_method="vectorized", progress_bar=False, jit_model_args=True)
 
 
 def draws(fit: Fit, list_index: int | None = None, chains: bool = False) -> tuple[dict, dict]:

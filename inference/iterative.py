@@ -22,6 +22,7 @@ the transcripts.  G, K, the n-gram length, burn-in and iterations come from the 
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections import Counter
 from contextlib import contextmanager
@@ -141,7 +142,7 @@ def recognize_lattices(phon, cfg: RescamConfig, lm, words):
     lm = lm or _uniform_lm()
     recs = recognize_corpus(phon, lexicon, lm, **recognition_kwargs(cfg.recognition))
     beam = cfg.iterative.lattice_beam
-    if beam is not None:
+    if math.isfinite(beam):
         r = cfg.recognition
         recs = [dataclasses.replace(x, word_lattice=x.word_lattice.prune(
             beam=beam, acoustic_scale=r.acoustic_scale, lm_scale=r.lm_scale)) for x in recs]

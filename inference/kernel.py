@@ -112,19 +112,21 @@ class ReSCAMGibbs(MCMCKernel):
             raise NotImplementedError("ReSCAMGibbs draws its own initial state; init_params is not used")
         self._num_warmup = int(num_warmup)
         data, hyper = data_from_kwargs(model_kwargs)
-        init_one = jax.jit(lambda key: self._init_chain(key, data, hyper))
-        return init_one(rng_key) if is_prng_key(rng_key) else jax.jit(jax.vmap(init_one))(rng_key)
+        # module-level jitted functions with the data as arguments: one trace per shape per process
+        return (_INIT_ONE if is_prng_key(rng_key) else _INIT_MANY)(rng_key, data, hyper)
 
-    def _init_chain(self, key, data: Data, hyper: Hyper):
+    @staticmethod
+    def _init_chain(key, data: Data, hyper: Hyper):
         k_state, k_lists = jax.random.split(key)
         if data.words.ndim == 2:
-            lists = self._init_list(k_lists, data, hyper)
+            lists = ReSCAMGibbs._init_list(k_lists, data, hyper)
         else:
             keys = jax.random.split(k_lists, data.words.shape[0])
-            lists = jax.vmap(self._init_list, in_axes=(0, _list_axes(), None))(keys, data, hyper)
+            lists = jax.vmap(ReSCAMGibbs._init_list, in_axes=(0, _list_axes(), None))(keys, data, hyper)
         return ReSCAMGibbsState(jnp.zeros((), jnp.int32), *lists, k_state)  # lists: 6 per-list fields
 
-    def _init_list(self, key, data: Data, hyper: Hyper):
+    @staticmethod
+    def _init_list(key, data: Data, hyper: Hyper):
         """C, z and kappa from their priors, pi from the distance-only conditional at the distance
         mode (:func:`draw_initial_reference`). The other sites are placeholders of the right shape
         and dtype: the first sweep draws them from their conditionals before anything reads them."""
@@ -199,6 +201,10 @@ class ReSCAMGibbs(MCMCKernel):
 
     def get_diagnostics_str(self, state):
         return f"kappa acc. {jnp.mean(state.accept_prob):.2f}"
+
+
+_INIT_ONE = jax.jit(ReSCAMGibbs._init_chain)
+_INIT_MANY = jax.jit(jax.vmap(ReSCAMGibbs._init_chain, in_axes=(0, None, None)))
 
 
 def _list_axes() -> Data:

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import jax
 import jax.numpy as jnp
 import numpyro
 import numpyro.distributions as dist
@@ -68,6 +69,12 @@ class Hyper:
         if p.family == "crp":
             return ChineseRestaurantProcess(p.alpha, num_items, self.s_max)
         return DirichletPartition(p.concentration, num_items, self.s_max)
+
+
+# A pytree without leaves: Hyper can ride along the model's keyword arguments through jit and the
+# sampling loop (``MCMC(..., jit_model_args=True)``) as static structure, so the data stay traced
+# arguments and one compiled sweep serves every data set of the same shape.
+jax.tree_util.register_pytree_node(Hyper, lambda h: ((), (h.cfg, h.vocab_size)), lambda aux, _: Hyper(*aux))
 
 
 def rescam_model(x=None, w=None, *, cand_mask, word_mask, hyper: Hyper, utterance_log_weight=None):

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import tomllib
 from pathlib import Path
-from typing import Annotated, Any, Literal, Optional, Union
+from typing import Annotated, Any, Literal, Union
 
 import numpyro.distributions as dist
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -267,8 +267,8 @@ class IterativeSettings(_Strict):
     chains: Annotated[int, Field(ge=1, le=64)] = 1            # MH chains per list in iterations 1..G
     final_chains: Annotated[int, Field(ge=1, le=64)] = 4      # chains of the final concept learning
     segmentation_lm_scale: NonNegFloat = 1.0   # weight of the lattice scores (acoustic + LM) in segmentation
-    lattice_beam: Optional[PosFloat] = 15.0    # prune recognised word lattices to paths within this many
-                                               # nats of the best (None: keep every path)
+    lattice_beam: Annotated[float, Field(gt=0)] = 15.0   # prune recognised word lattices to the paths
+                                                         # within this many nats of the best (inf: keep all)
     vocab_bucket: Annotated[int, Field(ge=1)] = 64   # V padded up to a multiple (one compile per bucket)
     words_bucket: Annotated[int, Field(ge=1)] = 4    # T (words per utterance) padded likewise
 
