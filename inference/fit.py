@@ -87,10 +87,30 @@ def fit(arrays: SceneArrays, cfg: RescamConfig, *, words=None, word_mask=None, v
     key = jax.random.PRNGKey(inf.seed if seed is None else seed)
     start = time.perf_counter()
     mcmc.run(key, extra_fields=STATS, **kwargs)
+    _bound_memory_maps()
     samples = jax.tree.map(np.asarray, mcmc.get_samples(group_by_chain=True))
     stats = {k: np.asarray(v) for k, v in mcmc.get_extra_fields(group_by_chain=True).items()}
     n_lists = kwargs["w"].shape[0] if kwargs["w"].ndim == 3 else None
     return Fit(samples, stats, hyper, n_lists, time.perf_counter() - start)
+
+
+def _bound_memory_maps(share: float = 0.5) -> None:
+    """Clear JAX's caches when this process holds more than ``share`` of ``vm.max_map_count``.
+
+    Each ``MCMC.run`` lowers its sampling loop anew and loads the compiled program (from the
+    persistent cache), and JAX keeps the old ones alive; each holds about a thousand memory
+    mappings. At Linux's default limit (65530) LLVM then fails with "Cannot allocate memory" and
+    the process dies: an Algorithm 1 trial makes 21 runs, so a grid worker died in its third trial.
+    Clearing costs one more cache read on the next run; the sampled numbers do not change."""
+    try:
+        with open("/proc/sys/vm/max_map_count") as f:
+            limit = int(f.read())
+        with open("/proc/self/maps") as f:
+            used = sum(1 for _ in f)
+    except (OSError, ValueError):       # not Linux
+        return
+    if used > share * limit:
+        jax.clear_caches()
 
 
 @functools.lru_cache(maxsize=16)

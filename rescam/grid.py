@@ -16,6 +16,7 @@ A rerun resumes: finished cells are skipped, failed ones retried. See docs/exper
 
 from __future__ import annotations
 
+import faulthandler
 import importlib
 import json
 import math
@@ -282,7 +283,9 @@ def _trial_fn_from_env() -> TrialFn | None:
 
 
 def _exit_with_parent(parent: int) -> None:
-    """Pool initializer: a daemon thread ends this worker as soon as its parent is gone (SIGKILL too)."""
+    """Pool initializer: a daemon thread ends this worker as soon as its parent is gone (SIGKILL too).
+    A worker that dies of a fatal signal writes its Python traceback to stderr (faulthandler)."""
+    faulthandler.enable()
     def watch() -> None:
         while os.getppid() == parent:
             time.sleep(0.5)
