@@ -76,7 +76,7 @@ def plot_distributions(true_specs, estimate: PointEstimate, path, seed: int = 0,
         _cloud(ax, estimate.mu, est_sd, estimate.nu[s], estimate.kappa[s], word, color[word], rng)
     _frame(ax, f"({'B' if true_specs else 'A'}) estimated distributions "
                f"(S={len(estimate.weights)})", lim)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _word_colors(words) -> dict:
@@ -107,10 +107,11 @@ def plot_data(distance, angle, cand_mask, true_concept, true_reference, path,
     lim = float(np.max(np.abs(np.concatenate([x[mask], y[mask]])), initial=1.0)) * 1.05
     _frame(ax, "relative locations (training data)", lim)
     ax.legend(loc="lower right", fontsize=7, markerscale=2)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
-def _save(fig, path) -> Path:
+def save_figure(fig, path) -> Path:
+    """Lay out, write (dpi 120, folders made) and close ``fig``; return the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()

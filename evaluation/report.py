@@ -34,7 +34,7 @@ import pandas as pd  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 from scipy.stats import tukey_hsd  # noqa: E402
 
-from rescam.evaluation.figures import plot_distributions  # noqa: E402
+from rescam.evaluation.figures import plot_distributions, save_figure  # noqa: E402
 from rescam.evaluation.metrics import TrueConcept  # noqa: E402
 from rescam.inference.estimate import PointEstimate  # noqa: E402
 from rescam.inference.iterative import METHODS  # noqa: E402
@@ -385,7 +385,7 @@ def plot_metric_bars(summary: pd.DataFrame, metric: str, path) -> Path:
     ax.axhline(0.0, color="black", lw=0.6)
     ax.grid(axis="y", alpha=0.3)
     ax.legend(fontsize=7, loc="best")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_trial_distributions(row, path, seed: int = 0) -> Path:
@@ -422,16 +422,7 @@ def plot_mutual_information(df: pd.DataFrame, path) -> Path | None:
         ax.set_ylabel("max I^R over the lists")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    return _save(fig, path)
-
-
-def _save(fig, path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 # --------------------------------------------------------------------------- report.md
