@@ -19,8 +19,19 @@ def test_default_file_is_the_builtin_default():
 
 @pytest.mark.parametrize("path", sorted(CONFIGS.glob("*.toml")), ids=lambda p: p.name)
 def test_every_shipped_config_loads_and_round_trips(path, tmp_path):
-    cfg = load_config(path)
+    """Model configs through load_config; experiment grids ([experiment] table) through
+    rescam.grid.load_experiment, which also validates the config they name."""
+    import tomllib
+
+    from rescam.grid import experiment_to_toml, load_experiment
+
     out = tmp_path / "again.toml"
+    if "experiment" in tomllib.loads(path.read_text()):
+        exp = load_experiment(path)
+        out.write_text(experiment_to_toml(exp))
+        assert load_experiment(out) == exp
+        return
+    cfg = load_config(path)
     out.write_text(config_to_toml(cfg))
     assert load_config(out) == cfg
 
