@@ -169,11 +169,10 @@ def recognize_words(phon, cfg: RescamConfig, lm, words) -> list[list[str]]:
 def _round_up(n: int, bucket: int) -> int:
     """The smallest of bucket * {1, 2, 3, 4, 6, 8, 12, 16, ...} that is >= n (geometric steps, so a
     few shapes cover every list and the compiled sweep is reused)."""
-    size, k = bucket, 0
-    while size < n:
-        k += 1
-        size = bucket * (2 ** (k // 2)) * (3 if k % 2 else 2) // 2 if k > 1 else bucket * 2
-    return int(size)
+    m = 1
+    while bucket * m < n:   # 1 -> 2; a power of two p -> 3p/2; 3p/2 -> 2p
+        m = 2 if m == 1 else (m * 3 // 2 if m & (m - 1) == 0 else m * 4 // 3)
+    return bucket * m
 
 
 def padded_arrays(word_lists: list[list[list[str]]], cfg: RescamConfig):
@@ -198,11 +197,13 @@ def padded_arrays(word_lists: list[list[list[str]]], cfg: RescamConfig):
     return ids, mask, vocabs
 
 
+def _with_chains(cfg: RescamConfig, chains: int) -> RescamConfig:
+    return cfg.model_copy(update={"inference": cfg.inference.model_copy(update={"num_chains": chains})})
+
+
 def learn_concepts(arrays, cfg: RescamConfig, ids, mask, vocabs, seed: int) -> Fit:
     """Step (ii): the core kernel on all lists at once (vmapped over lists and chains)."""
-    cfg_g = cfg.model_copy(update={"inference": cfg.inference.model_copy(
-        update={"num_chains": cfg.iterative.chains})})
-    return fit(arrays, cfg_g, words=ids, word_mask=mask, vocab_size=len(vocabs[0]), seed=seed)
+    return fit(arrays, _with_chains(cfg, cfg.iterative.chains), words=ids, word_mask=mask, vocab_size=len(vocabs[0]), seed=seed)
 
 
 # --------------------------------------------------------------------------------- (iii)
@@ -308,9 +309,7 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
     with timer("concept_learning"):
         ids, mask, vocabs = padded_arrays([final_words], cfg)
         final_arrays = dataclasses.replace(arrays, words=ids[0], word_mask=mask[0], vocab=vocabs[0])
-        cfg_final = cfg.model_copy(update={"inference": cfg.inference.model_copy(
-            update={"num_chains": cfg.iterative.final_chains})})
-        final = learn_arrays(final_arrays, cfg_final, true_concepts(scene_set, arrays), seed=seed,
+        final = learn_arrays(final_arrays, _with_chains(cfg, cfg.iterative.final_chains), true_concepts(scene_set, arrays), seed=seed,
                              method=method.name)
     return Algorithm1Result(method, history, final, final_words, dict(timer.total))
 
