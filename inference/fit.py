@@ -75,23 +75,58 @@ def model_kwargs(arrays: SceneArrays, hyper: Hyper, words=None, word_mask=None) 
     )
 
 
+DRIVERS = ("mcmc", "scan")
+
+
 def fit(arrays: SceneArrays, cfg: RescamConfig, *, words=None, word_mask=None, vocab_size=None,
-        seed: int | None = None) -> Fit:
-    """Learn concepts from ``arrays`` (TRUEWORDS) or from L word lists ``words`` [L, N, T]."""
+        seed: int | None = None, driver: str = "mcmc") -> Fit:
+    """Learn concepts from ``arrays`` (TRUEWORDS) or from L word lists ``words`` [L, N, T].
+
+    ``driver="mcmc"`` runs :class:`ReSCAMGibbs` under ``numpyro.infer.MCMC``; ``"scan"`` runs the
+    same kernel, the same keys and the same sweeps in :func:`run_chains`, one jitted program that
+    is traced once per shape per process (``MCMC.run`` lowers its loop anew on every call, about
+    1 s each; Algorithm 1 makes 21 fits per trial). Both give the same draws
+    (``tests/test_driver.py``)."""
     configure_jax()
     check_data(arrays, cfg)
+    if driver not in DRIVERS:
+        raise ValueError(f"driver: unknown driver {driver!r} (choose from {', '.join(DRIVERS)})")
     inf = cfg.inference
     hyper = Hyper(cfg, int(vocab_size or arrays.vocab_size))
     kwargs = model_kwargs(arrays, hyper, words, word_mask)
-    mcmc = _mcmc(inf.num_warmup, inf.num_samples, inf.num_chains)
     key = jax.random.PRNGKey(inf.seed if seed is None else seed)
     start = time.perf_counter()
-    mcmc.run(key, extra_fields=STATS, **kwargs)
-    _bound_memory_maps()
-    samples = jax.tree.map(np.asarray, mcmc.get_samples(group_by_chain=True))
-    stats = {k: np.asarray(v) for k, v in mcmc.get_extra_fields(group_by_chain=True).items()}
+    if driver == "mcmc":
+        mcmc = _mcmc(inf.num_warmup, inf.num_samples, inf.num_chains)
+        mcmc.run(key, extra_fields=STATS, **kwargs)
+        _bound_memory_maps()
+        samples = jax.tree.map(np.asarray, mcmc.get_samples(group_by_chain=True))
+        stats = {k: np.asarray(v) for k, v in mcmc.get_extra_fields(group_by_chain=True).items()}
+    else:
+        samples, stats = jax.tree.map(np.asarray, run_chains(key, kwargs, inf.num_warmup, inf.num_samples,
+                                                             inf.num_chains))
     n_lists = kwargs["w"].shape[0] if kwargs["w"].ndim == 3 else None
     return Fit(samples, stats, hyper, n_lists, time.perf_counter() - start)
+
+
+@functools.partial(jax.jit, static_argnums=(2, 3, 4))
+def run_chains(key, kwargs: dict, num_warmup: int, num_samples: int, num_chains: int):
+    """What ``MCMC(ReSCAMGibbs(), ..., chain_method="vectorized").run(key, **kwargs)`` computes,
+    as one jitted function of the data: the same key split into chains, the same ``init``, the
+    same ``sample`` calls; ``lax.scan`` over the sweeps keeps the draws after warm-up.
+    Returns (samples, stats) shaped [chains, draws, ...] like ``get_samples(group_by_chain=True)``."""
+    kernel = ReSCAMGibbs(rescam_model)
+    keys = key if num_chains == 1 else jax.random.split(key, num_chains)
+    state = kernel.init(keys, num_warmup, None, (), kwargs)
+
+    def sweep(state, _):
+        state = kernel.sample(state, (), kwargs)
+        return state, (state.sites, {k: getattr(state, k) for k in STATS})
+
+    state, _ = jax.lax.scan(lambda s, _: (kernel.sample(s, (), kwargs), None), state, None, length=num_warmup)
+    _, (samples, stats) = jax.lax.scan(sweep, state, None, length=num_samples)
+    lead = (lambda a: a[None]) if num_chains == 1 else (lambda a: jnp.swapaxes(a, 0, 1))  # noqa: E731
+    return jax.tree.map(lead, samples), jax.tree.map(lead, stats)
 
 
 def _bound_memory_maps(share: float = 0.5) -> None:

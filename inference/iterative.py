@@ -202,8 +202,10 @@ def _with_chains(cfg: RescamConfig, chains: int) -> RescamConfig:
 
 
 def learn_concepts(arrays, cfg: RescamConfig, ids, mask, vocabs, seed: int) -> Fit:
-    """Step (ii): the core kernel on all lists at once (vmapped over lists and chains)."""
-    return fit(arrays, _with_chains(cfg, cfg.iterative.chains), words=ids, word_mask=mask, vocab_size=len(vocabs[0]), seed=seed)
+    """Step (ii): the core kernel on all lists at once (vmapped over lists and chains), through the
+    jitted driver (the same draws as ``numpyro.infer.MCMC``, without its per-call lowering)."""
+    return fit(arrays, _with_chains(cfg, cfg.iterative.chains), words=ids, word_mask=mask, vocab_size=len(vocabs[0]),
+               seed=seed, driver="scan")
 
 
 # --------------------------------------------------------------------------------- (iii)
@@ -310,7 +312,7 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
         ids, mask, vocabs = padded_arrays([final_words], cfg)
         final_arrays = dataclasses.replace(arrays, words=ids[0], word_mask=mask[0], vocab=vocabs[0])
         final = learn_arrays(final_arrays, _with_chains(cfg, cfg.iterative.final_chains), true_concepts(scene_set, arrays), seed=seed,
-                             method=method.name)
+                             method=method.name, driver="scan")
     return Algorithm1Result(method, history, final, final_words, dict(timer.total))
 
 

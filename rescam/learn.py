@@ -66,9 +66,10 @@ def true_concepts(scene_set: SceneSet, arrays: SceneArrays) -> list[TrueConcept]
 
 
 def learn_arrays(arrays: SceneArrays, cfg: RescamConfig, truth: list[TrueConcept] | None,
-                 seed: int | None = None, method: str = "truewords") -> LearnResult:
-    """Fit, point-estimate (VI or Dahl partition, aligned labels), score and diagnose one word list."""
-    result = fit(arrays, cfg, seed=seed)
+                 seed: int | None = None, method: str = "truewords", driver: str = "mcmc") -> LearnResult:
+    """Fit, point-estimate (VI or Dahl partition, aligned labels), score and diagnose one word list
+    (``driver``: see :func:`rescam.inference.fit.fit`)."""
+    result = fit(arrays, cfg, seed=seed, driver=driver)
     samples, _ = draws(result)
     estimate = point_estimate(samples, arrays.vocab, cfg.estimate.partition)
     has_truth = bool(np.any(arrays.true_concept >= 0))
