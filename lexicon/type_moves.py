@@ -54,7 +54,7 @@ import numpy as np
 from numba import njit
 
 from rescam.lexicon.ffbs import add_path, remove_path
-from rescam.lexicon.pitman_yor import (BOS, EMPTY, EOS, add_bigram, base_word, find_entry, p_bigram, p_unigram,
+from rescam.lexicon.pitman_yor import (BOS, EMPTY, EOS, _probe, add_bigram, base_word, find_entry, p_bigram, p_unigram,
                                        remove_bigram)
 
 SPLIT, MERGE, SPLIT_SUFFIX, MERGE_LEFT, SPLIT_PREFIX, MERGE_RIGHT = 0, 1, 2, 3, 4, 5
@@ -169,37 +169,47 @@ def _merge_segment(st, n, s1, s2, seg_off, node_off, seg_start, seg_end, seg_wor
 
 
 @njit(cache=True)
-def _n_split_types(st, tok):
+def _n_split_types(st, act, nact):
     c = 0
-    for w in range(2, len(tok)):
-        if tok[w] > 0 and _wlen(st, w) >= 2:
+    for i in range(nact[0]):
+        if _wlen(st, act[i]) >= 2:
             c += 1
     return c
 
 
 @njit(cache=True)
-def _pick_pair_type(st, r):
-    """The r-th word-word bigram type with tokens (hash-table order), and how many there are.
+def _pair_types(st, path_words, path_len, new_words, new_len, use_new, slots):
+    """The word-word bigram types with tokens (BOS / EOS excluded), as their sorted hash slots in
+    ``slots[:count]``; returns count.  Utterance n contributes its ``new_words`` if ``use_new[n]``
+    (a proposal being measured), else its current path.
 
-    Returns (h, w, count); (h, w) = (-1, -1) when r < 0 or r >= count."""
+    These are exactly the level-0 entries with customers, in hash-table order: a level-0
+    restaurant's customers are the bigram's tokens.  Reading them off the paths costs O(tokens)
+    instead of a scan of the whole hash table (about 1e5 buckets) for every proposal."""
     c = 0
-    hr, wr = -1, -1
-    for j in range(len(st.hkeys)):
-        key = st.hkeys[j]
-        if key != EMPTY:
-            h = key >> 32
-            w = key & 0xFFFFFFFF
-            if h >= 2 and w >= 2 and st.e_c[st.hslot[j]] > 0:
-                if c == r:
-                    hr, wr = h, w
+    for n in range(len(path_len)):
+        words = new_words[n] if use_new[n] else path_words[n]
+        L = new_len[n] if use_new[n] else path_len[n]
+        for i in range(L - 1):
+            h, w = words[i], words[i + 1]
+            if h >= 2 and w >= 2:
+                slots[c] = _probe(st, (h << 32) | w)
                 c += 1
-    return hr, wr, c
+    if c == 0:
+        return 0
+    srt = np.sort(slots[:c])
+    u = 0
+    for i in range(c):
+        if i == 0 or srt[i] != srt[i - 1]:
+            slots[u] = srt[i]
+            u += 1
+    return u
 
 
 @njit(cache=True)
-def _n_pair_types(st):
-    """Word-word bigram types with tokens (the entries of level 0 with customers)."""
-    return _pick_pair_type(st, -1)[2]
+def _pair_of_slot(st, j):
+    key = st.hkeys[j]
+    return key >> 32, key & 0xFFFFFFFF
 
 
 @njit(cache=True)
@@ -211,14 +221,41 @@ def token_counts(path_words, path_len, V):
     return tok
 
 
-# ---------------------------------------------------------------------------- one move
 @njit(cache=True)
-def _n_word_types(tok):
-    c = 0
+def active_types(tok, act, nact):
+    """``act[:nact[0]]`` = the word ids >= 2 with tokens, ascending (the order of a scan of tok)."""
+    n = 0
     for w in range(2, len(tok)):
         if tok[w] > 0:
-            c += 1
-    return c
+            act[n] = w
+            n += 1
+    nact[0] = n
+
+
+@njit(cache=True)
+def _add_tokens(tok, act, nact, w, d):
+    """tok[w] += d, keeping ``act`` (sorted word ids with tokens) in step."""
+    old = tok[w]
+    tok[w] = old + d
+    if w < 2 or (old > 0) == (old + d > 0):
+        return
+    n = nact[0]
+    i = np.searchsorted(act[:n], w)
+    if old == 0:                       # a new type: insert w at i
+        for q in range(n, i, -1):
+            act[q] = act[q - 1]
+        act[i] = w
+        nact[0] = n + 1
+    else:                              # the last token left: remove w (act[i] == w)
+        for q in range(i, n - 1):
+            act[q] = act[q + 1]
+        nact[0] = n - 1
+
+
+# ---------------------------------------------------------------------------- one move
+@njit(cache=True)
+def _n_word_types(nact):
+    return nact[0]
 
 
 @njit(cache=True)
@@ -242,8 +279,8 @@ def _has_word(path_words, path_len, n, w):
 
 # ---------------------------------------------------------------------------- acceptance
 @njit(cache=True)
-def _mh(st, aff, n_aff, path_seg, path_words, path_len, new_seg, new_words, new_len, tok,
-        log_q, dac, rev_kind, rev_extra, inv_temp, force, info):
+def _mh(st, aff, n_aff, path_seg, path_words, path_len, new_seg, new_words, new_len, tok, act, nact, slots,
+        use_new, log_q, dac, rev_kind, rev_extra, inv_temp, force, info):
     """Accept or reject the proposal new_* of the utterances aff[:n_aff] (module docstring).
 
     ``log_q`` holds -log q(x -> y); the reverse proposal's log probability is
@@ -262,15 +299,19 @@ def _mh(st, aff, n_aff, path_seg, path_words, path_len, new_seg, new_words, new_
     for q in range(n_aff):
         n = aff[q]
         for i in range(path_len[n]):
-            tok[path_words[n, i]] -= 1
+            _add_tokens(tok, act, nact, path_words[n, i], -1)
         for i in range(new_len[n]):
-            tok[new_words[n, i]] += 1
+            _add_tokens(tok, act, nact, new_words[n, i], 1)
     if rev_kind == 0:
-        cnt = _n_pair_types(st)
+        for q in range(n_aff):
+            use_new[aff[q]] = True
+        cnt = _pair_types(st, path_words, path_len, new_words, new_len, use_new, slots)
+        for q in range(n_aff):
+            use_new[aff[q]] = False
     elif rev_kind == 1:
-        cnt = _n_split_types(st, tok)
+        cnt = _n_split_types(st, act, nact)
     else:
-        cnt = _n_word_types(tok)
+        cnt = _n_word_types(nact)
     log_q += rev_extra - np.log(max(cnt, 1))
     log_acc = inv_temp * (lp_new - lp_old + dac) + log_q
     info[0] = lp_new - lp_old
@@ -292,17 +333,17 @@ def _mh(st, aff, n_aff, path_seg, path_words, path_len, new_seg, new_words, new_
         n = aff[q]
         add_path(st, path_words[n], path_len[n])
         for i in range(path_len[n]):
-            tok[path_words[n, i]] += 1
+            _add_tokens(tok, act, nact, path_words[n, i], 1)
         for i in range(new_len[n]):
-            tok[new_words[n, i]] -= 1
+            _add_tokens(tok, act, nact, new_words[n, i], -1)
     return REJECTED
 
 
 # ---------------------------------------------------------------------------- the moves
 @njit(cache=True)
 def type_move(st, mode, x, y, seg_off, node_off, seg_start, seg_end, seg_word, seg_ac, out_ptr,
-              path_seg, path_words, path_len, tok, max_units, inv_temp, force,
-              new_seg, new_words, new_len, aff, opt1, opt2, info):
+              path_seg, path_words, path_len, tok, act, nact, max_units, inv_temp, force,
+              new_seg, new_words, new_len, aff, opt1, opt2, slots, use_new, info):
     """One proposal; updates state, paths and token counts ``tok`` in place when accepted.
 
     mode SPLIT (0): every token of word x becomes its units [:y] + [y:].
@@ -328,7 +369,7 @@ def type_move(st, mode, x, y, seg_off, node_off, seg_start, seg_end, seg_word, s
         L = _wlen(st, w)
         if w < 2 or tok[w] == 0 or L < 2 or j < 1 or j >= L:
             return NOT_PROPOSED
-        log_q += np.log(_n_split_types(st, tok))
+        log_q += np.log(_n_split_types(st, act, nact))
         affix = mode != SPLIT
         side = 0 if mode == SPLIT_SUFFIX else 1
         b = -1               # the affix word (affix modes)
@@ -349,8 +390,9 @@ def type_move(st, mode, x, y, seg_off, node_off, seg_start, seg_end, seg_word, s
                 return NOT_PROPOSED
             # forward probability: sum over the (type, split point) draws that give b
             qsum = 0.0
-            for v in range(2, len(tok)):
-                if tok[v] > 0 and _ends_with(st, v, b, side):
+            for q in range(nact[0]):
+                v = act[q]
+                if _ends_with(st, v, b, side):
                     qsum += 1.0 / (_wlen(st, v) - 1)
             log_q -= np.log(qsum)
         else:
@@ -416,13 +458,13 @@ def type_move(st, mode, x, y, seg_off, node_off, seg_start, seg_end, seg_word, s
         if n_aff == 0:
             return NOT_PROPOSED
         return _mh(st, aff, n_aff, path_seg, path_words, path_len, new_seg, new_words, new_len, tok,
-                   log_q, dac, 2 if affix else 0, 0.0, inv_temp, force, info)
+                   act, nact, slots, use_new, log_q, dac, 2 if affix else 0, 0.0, inv_temp, force, info)
     if mode == MERGE:
         a = x
         b = y
         if a < 2 or b < 2 or a == b or _wlen(st, a) + _wlen(st, b) > max_units:
             return NOT_PROPOSED
-        n_pairs = _n_pair_types(st)
+        n_pairs = _pair_types(st, path_words, path_len, new_words, new_len, use_new, slots)
         if n_pairs == 0:
             return NOT_PROPOSED
         log_q += np.log(n_pairs)
@@ -469,16 +511,16 @@ def type_move(st, mode, x, y, seg_off, node_off, seg_start, seg_end, seg_word, s
             return NOT_PROPOSED
         rev_extra -= np.log(_wlen(st, ab) - 1)
         return _mh(st, aff, n_aff, path_seg, path_words, path_len, new_seg, new_words, new_len, tok,
-                   log_q, dac, 1, rev_extra, inv_temp, force, info)
+                   act, nact, slots, use_new, log_q, dac, 1, rev_extra, inv_temp, force, info)
     # MERGE_LEFT / MERGE_RIGHT: every token of b joins its neighbour on that side
     b = x
     side = 0 if mode == MERGE_LEFT else 1
     if b < 2 or tok[b] == 0:
         return NOT_PROPOSED
-    log_q += np.log(_n_word_types(tok))
+    log_q += np.log(_n_word_types(nact))
     # no other word type with tokens may carry the affix b (else the inverse would cut it too)
-    for v in range(2, len(tok)):
-        if tok[v] > 0 and _ends_with(st, v, b, side):
+    for q in range(nact[0]):
+        if _ends_with(st, act[q], b, side):
             return NOT_PROPOSED
     qsum = 0.0           # reverse: sum over the merged types c of 1 / (len(c) - 1)
     for n in range(N):
@@ -540,17 +582,18 @@ def type_move(st, mode, x, y, seg_off, node_off, seg_start, seg_end, seg_word, s
         return NOT_PROPOSED
     rev_extra += np.log(qsum)
     return _mh(st, aff, n_aff, path_seg, path_words, path_len, new_seg, new_words, new_len, tok,
-               log_q, dac, 1, rev_extra, inv_temp, force, info)
+               act, nact, slots, use_new, log_q, dac, 1, rev_extra, inv_temp, force, info)
 
 
 @njit(cache=True)
-def _pick_split_type(st, tok):
-    c = _n_split_types(st, tok)
+def _pick_split_type(st, act, nact):
+    c = _n_split_types(st, act, nact)
     if c == 0:
         return -1
     r = int(np.random.random() * c)
-    for w in range(2, len(tok)):
-        if tok[w] > 0 and _wlen(st, w) >= 2:
+    for q in range(nact[0]):
+        w = act[q]
+        if _wlen(st, w) >= 2:
             if r == 0:
                 return w
             r -= 1
@@ -560,37 +603,33 @@ def _pick_split_type(st, tok):
 @njit(cache=True)
 def _sweep(st, n_proposals, affix, seg_off, node_off, seg_start, seg_end, seg_word, seg_ac, out_ptr,
            path_seg, path_words, path_len, max_units, inv_temp, new_seg, new_words, new_len, aff, opt1, opt2,
-           stats):
+           slots, use_new, stats):
     tok = token_counts(path_words, path_len, len(st.w_c))
+    act, nact = np.empty(len(tok), np.int64), np.zeros(1, np.int64)
+    active_types(tok, act, nact)
     info = np.zeros(4)
     accepted = 0
     n_modes = 6 if affix else 2
     for _ in range(n_proposals):
         mode = int(np.random.random() * n_modes)
         if mode == SPLIT or mode == SPLIT_SUFFIX or mode == SPLIT_PREFIX:
-            x = _pick_split_type(st, tok)
+            x = _pick_split_type(st, act, nact)
             if x < 0:
                 continue
             y = 1 + int(np.random.random() * (_wlen(st, x) - 1))
         elif mode == MERGE:
-            c = _n_pair_types(st)
+            c = _pair_types(st, path_words, path_len, new_words, new_len, use_new, slots)
             if c == 0:
                 continue
-            x, y, _ = _pick_pair_type(st, int(np.random.random() * c))
+            x, y = _pair_of_slot(st, slots[int(np.random.random() * c)])
         else:
-            c = _n_word_types(tok)
+            c = _n_word_types(nact)
             r = int(np.random.random() * c)
-            x = -1
+            x = act[r] if c > 0 else -1
             y = 0
-            for w in range(2, len(tok)):
-                if tok[w] > 0:
-                    if r == 0:
-                        x = w
-                        break
-                    r -= 1
         res = type_move(st, mode, x, y, seg_off, node_off, seg_start, seg_end, seg_word, seg_ac, out_ptr,
-                        path_seg, path_words, path_len, tok, max_units, inv_temp, False,
-                        new_seg, new_words, new_len, aff, opt1, opt2, info)
+                        path_seg, path_words, path_len, tok, act, nact, max_units, inv_temp, False,
+                        new_seg, new_words, new_len, aff, opt1, opt2, slots, use_new, info)
         stats[mode, res + 1] += 1
         if res == ACCEPTED:
             accepted += 1
@@ -601,7 +640,8 @@ def _scratch(corpus, path_seg):
     N, T = path_seg.shape
     n_opt = max(int(np.max(np.diff(corpus.out_ptr))), 1) + 1      # out-degree bounds the options
     return (np.zeros((N, T), np.int64), np.zeros((N, T), np.int64), np.zeros(N, np.int64),
-            np.zeros(N, np.int64), np.zeros(n_opt, np.int64), np.zeros(n_opt, np.int64))
+            np.zeros(N, np.int64), np.zeros(n_opt, np.int64), np.zeros(n_opt, np.int64),
+            np.zeros(N * T, np.int64), np.zeros(N, np.bool_))
 
 
 def type_move_sweep(state, corpus, path_seg, path_words, path_len, *, n_proposals: int, max_units: int,
@@ -635,9 +675,11 @@ def apply_move(state, corpus, path_seg, path_words, path_len, mode: int, x: int,
     c = corpus
     info = np.zeros(4) if info is None else info
     tok = token_counts(path_words, path_len, len(state.w_c))
+    act, nact = np.empty(len(tok), np.int64), np.zeros(1, np.int64)
+    active_types(tok, act, nact)
     return int(type_move(state, int(mode), int(x), int(y), c.seg_off, c.node_off, c.seg_start, c.seg_end,
-                         c.seg_word, c.seg_ac, c.out_ptr, path_seg, path_words, path_len, tok, int(max_units),
-                         float(inv_temp), bool(force), *_scratch(c, path_seg), info))
+                         c.seg_word, c.seg_ac, c.out_ptr, path_seg, path_words, path_len, tok, act, nact,
+                         int(max_units), float(inv_temp), bool(force), *_scratch(c, path_seg), info))
 
 
 __all__ = ["type_move_sweep", "apply_move", "type_move", "token_counts", "SPLIT", "MERGE", "SPLIT_SUFFIX",

@@ -209,3 +209,35 @@ def test_type_moves_raise_boundary_f(seed):
         seg.run(200)
         f[name] = np.mean([_boundary_f(lst, gold) for lst in seg.lists().words])
     assert f["moves"] > f["plain"], f
+
+
+def test_type_indices_match_a_scan_of_the_state():
+    """The moves read the word types with tokens from a sorted index and the bigram types from the
+    paths (type_moves.active_types / _pair_types), not from scans of the whole vocabulary and
+    hash table. Both must give what the scans give, in the same order: the moves' draws (the
+    r-th type) and Hastings counts depend on it."""
+    from rescam.lexicon.pipeline import syllable_units, text_units
+    from rescam.lexicon.type_moves import _pair_types, active_types
+    from rescam.scenes.simulate import simulate_experiment1
+
+    scenes = simulate_experiment1(3, seed=0, per_concept=6).scenes      # 24 utterances, 19 patterns
+    seg = Segmenter(syllable_units(), SegmenterSettings(sweeps=1, resample_hyper=False), n_chains=1, seed=3)
+    seg.set_text(text_units([sc.utterance.transcript for sc in scenes], "syllable"))
+    seg.run(1)
+    ch = seg.chains[0]
+    sizes = []
+    for _ in range(6):                         # after sweeps with type moves accepted and rejected
+        seg.run(1)
+        st = ch.state
+        tok = token_counts(ch.path_words, ch.path_len, len(st.w_c))
+        act, nact = np.empty(len(tok), np.int64), np.zeros(1, np.int64)
+        active_types(tok, act, nact)
+        np.testing.assert_array_equal(act[:nact[0]], [w for w in range(2, len(tok)) if tok[w] > 0])
+        scan = [j for j, key in enumerate(st.hkeys) if key != pitman_yor.EMPTY and key >> 32 >= 2
+                and key & 0xFFFFFFFF >= 2 and st.e_c[st.hslot[j]] > 0]
+        N, T = ch.path_words.shape
+        slots = np.zeros(N * T, np.int64)
+        n = _pair_types(st, ch.path_words, ch.path_len, ch.path_words, ch.path_len, np.zeros(N, np.bool_), slots)
+        np.testing.assert_array_equal(slots[:n], scan)
+        sizes.append(len(scan))
+    assert max(sizes) >= 3, sizes              # the comparison saw a real choice of pair types
