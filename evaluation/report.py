@@ -83,7 +83,11 @@ def load_rows(directory) -> pd.DataFrame:
             rows.append(row)
     df = pd.DataFrame(rows)
     df = df.reindex(columns=list(dict.fromkeys([*ROW_KEYS, *df.columns])))
-    df = df.drop_duplicates(subset=_KEY, keep="last").astype({"n_candidates": int, "trial": int})
+    key = _KEY
+    if "condition" in df:                       # a grid with [[conditions]]: one row per condition too
+        df["condition"] = df["condition"].fillna("")
+        key = ["condition", *_KEY]
+    df = df.drop_duplicates(subset=key, keep="last").astype({"n_candidates": int, "trial": int})
     for metric in METRICS:
         df[metric] = pd.to_numeric(df[metric], errors="coerce").astype(float)
     df = _sorted(df)
@@ -550,12 +554,17 @@ def write_report(directory, out=None, trial: str | None = None) -> Path:
     ``report.md``.  Raises FileNotFoundError for a missing directory or ``trials.jsonl`` and
     ValueError for no rows or a bad ``trial``, before writing anything.
     """
+    from rescam.evaluation.sensitivity import has_conditions, write_conditions_report
+
     directory = Path(directory)
     df = load_rows(directory)
     if df.empty:
         raise ValueError(f"{directory / 'trials.jsonl'}: no trial rows")
-    row = pick_trial(df, trial)
     out = directory / "report" if out is None else Path(out)
+    if has_conditions(df):                      # e.g. Appendix B: Fig. B1 instead of Figs. 8-9
+        out.mkdir(parents=True, exist_ok=True)
+        return write_conditions_report(directory, df, out)
+    row = pick_trial(df, trial)
     out.mkdir(parents=True, exist_ok=True)
     summary = summary_table(df)
     tukey = pd.concat([tukey_tables(df, m) for m in METRICS], ignore_index=True)

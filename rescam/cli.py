@@ -114,7 +114,8 @@ def show_config(
 
 @app.command()
 def experiment(
-    config: Path = typer.Argument(..., help="Experiment TOML: [experiment], optional [rescam] and [language]."),
+    config: Path = typer.Argument(..., help="Experiment TOML: [experiment], optional [rescam], [language] "
+                                            "and [[conditions]]."),
     out: Path = typer.Option(..., help="Results directory (trials.jsonl, table.csv, ...); rerun to resume."),
     trials: Optional[int] = typer.Option(None, help="Trials per (method, J) (default: the config's)."),
     workers: Optional[int] = typer.Option(None, help="Local worker processes (default: one per CPU core)."),
@@ -124,15 +125,19 @@ def experiment(
     progress: bool = typer.Option(True, help="Show a progress bar."),
     methods: Optional[list[str]] = typer.Option(None, "--method", help="Run only these methods (repeatable)."),
     candidates: Optional[list[int]] = typer.Option(None, "--candidates", help="Run only these J (repeatable)."),
+    conditions: Optional[list[str]] = typer.Option(None, "--condition",
+                                                   help="Run only these [[conditions]] (repeatable)."),
 ):
-    """Experiment I as a grid: methods x J x trials, one row per trial, resumable (docs/experiments.md)."""
+    """An experiment grid: [conditions x] methods x J x trials, one row per trial, resumable
+    (docs/experiments.md)."""
     import json
 
     from rescam.grid import run_grid
 
     try:
         table = run_grid(config, out, trials=trials, workers=workers, scheduler=scheduler,
-                         progress=progress, force=force, methods=methods, candidates=candidates)
+                         progress=progress, force=force, methods=methods, candidates=candidates,
+                         conditions=conditions)
     except _USER_ERRORS as err:
         _fail(err)
     _print_grid_summary(table)
@@ -150,12 +155,15 @@ def _print_grid_summary(table) -> None:
     import pandas as pd
 
     metrics = ["ari", "par", "reference_accuracy"]
+    condition = table["condition"].fillna("") if "condition" in table else ""
     values = table[metrics].apply(pd.to_numeric, errors="coerce").assign(
-        method=table["method"], J=table["n_candidates"])
-    typer.echo(f"{'method':<10} {'J':>3} {'n':>4} {'ARI':>7} {'PAR':>7} {'ref.acc':>7}")
-    for (method, j), g in values.groupby(["method", "J"], sort=False):
+        condition=condition, method=table["method"], J=table["n_candidates"])
+    width = max([len(c) for c in values["condition"]] + [0])
+    head = f"{'condition':<{width}} " if width else ""
+    typer.echo(f"{head}{'method':<10} {'J':>3} {'n':>4} {'ARI':>7} {'PAR':>7} {'ref.acc':>7}")
+    for (cond, method, j), g in values.groupby(["condition", "method", "J"], sort=False):
         means = " ".join("      -" if pd.isna(v) else f"{v:7.3f}" for v in g[metrics].mean())
-        typer.echo(f"{method:<10} {j:>3} {len(g):>4} {means}")
+        typer.echo(f"{f'{cond:<{width}} ' if width else ''}{method:<10} {j:>3} {len(g):>4} {means}")
 
 
 _LATTICE_FORMATS = {".slf": "slf", ".lat": "slf", ".htk": "slf", ".fst": "fst", ".txt": "fst"}

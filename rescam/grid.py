@@ -1,9 +1,12 @@
 """The experiment grid: Experiment I (section 5.1) repeated over methods x J x trials.
 
 An experiment TOML has an ``[experiment]`` table (methods, J values, trials, seeds), optional
-``[rescam]`` overrides of a :class:`~rescam.config.RescamConfig` and an optional ``[language]``
-:class:`~rescam.scenes.simulate.SimulationSpec`. :func:`run_grid` runs every pending cell
-(method, J, trial) with :func:`rescam.trial.run_trial`, locally or on Dask, and writes to DIR::
+``[rescam]`` overrides of a :class:`~rescam.config.RescamConfig`, an optional ``[language]``
+:class:`~rescam.scenes.simulate.SimulationSpec`, and optional ``[[conditions]]``: named settings
+(each with its own ``language`` and ``rescam`` overrides) that the grid repeats, e.g. Appendix B's
+distance means x MH lengths (``configs/appendixB.toml``). :func:`run_grid` runs every pending cell
+(condition, method, J, trial) with :func:`rescam.trial.run_trial`, locally or on Dask, and writes
+to DIR::
 
     trials.jsonl     one row per finished trial, appended (flush + fsync) the moment it finishes
     failures.jsonl   method, n_candidates, trial, seed, error, traceback of each failed trial
@@ -78,21 +81,55 @@ class ExperimentTable(BaseModel):
     _no_duplicates = field_validator("methods", "candidates")(_unique)
 
 
+class Condition(BaseModel):
+    """One ``[[conditions]]`` entry: a name and overrides merged into ``[language]`` / ``[rescam]``."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    name: str = Field(min_length=1)
+    language: dict[str, Any] = {}
+    rescam: dict[str, Any] = {}
+
+
 class ExperimentConfig(BaseModel):
-    """A whole experiment file: ``[experiment]``, ``[rescam]`` (merged config), ``[language]``."""
+    """A whole experiment file: ``[experiment]``, ``[rescam]`` (merged config), ``[language]``,
+    ``[[conditions]]``."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     experiment: ExperimentTable
     rescam: RescamConfig = RescamConfig()
     language: SimulationSpec | None = None    # None: Experiment I (Tables 4-6)
+    conditions: list[Condition] = []          # none: one unnamed condition, the settings above
+
+    @field_validator("conditions")
+    @classmethod
+    def _distinct_names(cls, value: list[Condition]) -> list[Condition]:
+        _unique([c.name for c in value])
+        return value
+
+    def settings(self, condition: str = "") -> tuple[RescamConfig, SimulationSpec | None]:
+        """The config and language of one condition (``""``: the experiment without conditions)."""
+        if not condition:
+            return self.rescam, self.language
+        cond = next(c for c in self.conditions if c.name == condition)
+        cfg = RescamConfig.model_validate(_merge(self.rescam.model_dump(), cond.rescam))
+        base = (self.language or _experiment1()).model_dump()
+        lang = SimulationSpec.model_validate(_merge(base, cond.language)) if cond.language else self.language
+        return cfg, lang
+
+
+def _experiment1() -> SimulationSpec:
+    from rescam.scenes.simulate import EXPERIMENT1
+
+    return EXPERIMENT1
 
 
 class Cell(NamedTuple):
-    """One trial of the grid; also the key of its row."""
+    """One trial of the grid; also the key of its row (``condition`` is ``""`` without conditions)."""
 
     method: str
     n_candidates: int
     trial: int
+    condition: str = ""
 
 
 # --- loading and writing the experiment --------------------------------------------------------
@@ -116,9 +153,16 @@ def _merge(base: Any, over: Any) -> Any:
 def experiment_from_dict(data: dict, source: str = "experiment") -> ExperimentConfig:
     """Validate a parsed experiment file; errors are one line naming the key."""
     try:
-        return ExperimentConfig.model_validate(data)
+        exp = ExperimentConfig.model_validate(data)
     except ValidationError as err:
         raise ConfigError(_format_error(err, source).replace("Value error, ", "")) from None
+    for i, cond in enumerate(exp.conditions):     # each condition's merged settings must validate too
+        try:
+            exp.settings(cond.name)
+        except ValidationError as err:
+            raise ConfigError(_format_error(err, f"{source}: conditions[{i}] ({cond.name})")
+                              .replace("Value error, ", "")) from None
+    return exp
 
 
 def load_experiment(path: str | Path) -> ExperimentConfig:
@@ -162,7 +206,12 @@ def _toml_tables(node: dict, prefix: str) -> list[str]:
 def experiment_to_toml(exp: ExperimentConfig) -> str:
     """The experiment as TOML that :func:`load_experiment` reads back to an equal experiment."""
     head = "# The experiment actually run (rescam experiment); its config file is merged into [rescam].\n"
-    return head + "\n".join(_toml_tables(exp.model_dump(mode="json", exclude_none=True), ""))
+    data = exp.model_dump(mode="json", exclude_none=True)
+    conditions = data.pop("conditions", [])
+    lines = _toml_tables(data, "")
+    for cond in conditions:                   # an array of tables, each entry on one line
+        lines += ["[[conditions]]", *(f"{k} = {_toml_value(v)}" for k, v in cond.items()), ""]
+    return head + "\n".join(lines)
 
 
 def _with_trials(exp: ExperimentConfig, trials: int) -> ExperimentConfig:
@@ -194,13 +243,15 @@ def _check_stored(out: Path, exp: ExperimentConfig, force: bool) -> None:
 # --- cells and rows ----------------------------------------------------------------------------
 
 def cells(exp: ExperimentConfig) -> list[Cell]:
-    """Every cell in run order: J as given, then trial, then method (early results span methods)."""
+    """Every cell in run order: J as given, then trial, then condition, then method (early
+    results span methods and conditions)."""
     e = exp.experiment
-    return [Cell(m, j, t) for j in e.candidates for t in range(e.trials) for m in e.methods]
+    conds = [c.name for c in exp.conditions] or [""]
+    return [Cell(m, j, t, c) for j in e.candidates for t in range(e.trials) for c in conds for m in e.methods]
 
 
 def _key(row: dict) -> Cell:
-    return Cell(row["method"], int(row["n_candidates"]), int(row["trial"]))
+    return Cell(row["method"], int(row["n_candidates"]), int(row["trial"]), row.get("condition") or "")
 
 
 def _parse(line: bytes | str) -> dict | None:
@@ -259,7 +310,8 @@ def write_table(out: str | Path) -> pd.DataFrame:
     order = load_experiment(exp_path).experiment.methods if exp_path.exists() else []
     rank = {m: i for i, m in enumerate(order)}
     rows = {_key(r): r for r in read_rows(out)}
-    rows = [rows[k] for k in sorted(rows, key=lambda c: (rank.get(c.method, len(rank)), c.method, c[1], c[2]))]
+    rows = [rows[k] for k in sorted(rows, key=lambda c: (c.condition, rank.get(c.method, len(rank)), c.method,
+                                                           c.n_candidates, c.trial))]
     columns = list(ROW_KEYS) + sorted({k for r in rows for k in r} - set(ROW_KEYS))
     encoded = [{k: json.dumps(v) if isinstance(v, (list, dict)) else v for k, v in r.items()} for r in rows]
     _write_atomic(out / TABLE, pd.DataFrame(encoded, columns=columns).to_csv(index=False))
@@ -384,13 +436,15 @@ class _Recorder:
     def add(self, cell: Cell, fut: Any) -> None:
         try:
             row = fut.result()
+            if isinstance(row, dict) and cell.condition:
+                row = {**row, "condition": cell.condition}
             if not isinstance(row, dict) or _key(row) != cell:
                 raise ValueError(f"the trial function returned something other than the row of {cell}")
             line = json.dumps(row)
         except Exception as err:  # noqa: BLE001 (a failed trial is recorded, then retried on a rerun)
             self.failed += 1
             _append(self.failures, json.dumps({
-                **cell._asdict(), "seed": trial_seed(self.base_seed, *cell),
+                **cell._asdict(), "seed": trial_seed(self.base_seed, *cell[:3]),
                 "error": f"{type(err).__name__}: {err}", "traceback": "".join(traceback.format_exception(err))}))
         else:
             self.done += 1
@@ -417,11 +471,18 @@ def _append(f, line: str) -> None:
 
 
 def _jobs(exp: ExperimentConfig, pending: list[Cell]) -> Jobs:
-    common = {"base_seed": exp.experiment.base_seed, "config": exp.rescam.model_dump(),
-              "language": None if exp.language is None else exp.language.model_dump(),
-              "per_concept": exp.experiment.per_concept}
-    return [(c, {"method": c.method, "n_candidates": c.n_candidates, "trial": c.trial, **common})
-            for c in pending]
+    """Keyword arguments of the trial function per cell; a condition's settings replace the
+    experiment's. Seeds do not depend on the condition: every condition of a (J, trial) sees the
+    same random streams (a paired design across conditions too)."""
+    settings = {name: exp.settings(name) for name in {c.condition for c in pending}}
+    jobs = []
+    for c in pending:
+        cfg, lang = settings[c.condition]
+        jobs.append((c, {"method": c.method, "n_candidates": c.n_candidates, "trial": c.trial,
+                         "base_seed": exp.experiment.base_seed, "config": cfg.model_dump(),
+                         "language": None if lang is None else lang.model_dump(),
+                         "per_concept": exp.experiment.per_concept}))
+    return jobs
 
 
 def _prepare(out: Path, exp: ExperimentConfig, force: bool, selected: list[Cell]) -> Jobs:
@@ -435,15 +496,17 @@ def _prepare(out: Path, exp: ExperimentConfig, force: bool, selected: list[Cell]
     return _jobs(exp, [c for c in selected if c not in finished])
 
 
-def select_cells(exp: ExperimentConfig, methods=None, candidates=None) -> list[Cell]:
-    """The cells of a sub-grid (``methods`` and ``candidates`` must be part of the experiment)."""
+def select_cells(exp: ExperimentConfig, methods=None, candidates=None, conditions=None) -> list[Cell]:
+    """The cells of a sub-grid (``methods``, ``candidates`` and ``conditions`` must be part of the
+    experiment)."""
     e = exp.experiment
-    for name, chosen, allowed in (("methods", methods, e.methods), ("candidates", candidates, e.candidates)):
+    for name, chosen, allowed in (("methods", methods, e.methods), ("candidates", candidates, e.candidates),
+                                  ("conditions", conditions, [c.name for c in exp.conditions])):
         extra = [x for x in (chosen or ()) if x not in allowed]
         if extra:
             raise ValueError(f"{name}: {extra} not in the experiment's {name} {allowed}")
     return [c for c in cells(exp) if (not methods or c.method in methods)
-            and (not candidates or c.n_candidates in candidates)]
+            and (not candidates or c.n_candidates in candidates) and (not conditions or c.condition in conditions)]
 
 
 def _outcomes(fn: TrialFn, jobs: Jobs, workers: int | None, client: Any) -> Iterator[tuple[Cell, Any]]:
@@ -458,14 +521,14 @@ def _outcomes(fn: TrialFn, jobs: Jobs, workers: int | None, client: Any) -> Iter
 
 def run_grid(experiment: ExperimentConfig | str | Path, out: str | Path, *, trials: int | None = None,
              workers: int | None = None, scheduler: Any = None, progress: bool = True, force: bool = False,
-             trial_fn: TrialFn | None = None, methods=None, candidates=None) -> pd.DataFrame:
+             trial_fn: TrialFn | None = None, methods=None, candidates=None, conditions=None) -> pd.DataFrame:
     """Run every unfinished cell of the grid into ``out``; return the table (see the module docstring).
 
     ``trials`` overrides ``experiment.trials``; ``workers`` (default: one per CPU; 1 runs in this
     process) are local spawn processes; ``scheduler`` (a Dask address, ``Client`` or cluster) runs
     on Dask instead. ``trial_fn`` (default: $RESCAM_GRID_TRIAL_FN, else :func:`run_trial`) must be a
     picklable top-level function with the signature of :func:`run_trial`. ``methods`` / ``candidates``
-    run only that sub-grid (results go to the same rows; the rest stays to do)."""
+    / ``conditions`` run only that sub-grid (results go to the same rows; the rest stays to do)."""
     exp = experiment if isinstance(experiment, ExperimentConfig) else load_experiment(experiment)
     if trials is not None:
         exp = _with_trials(exp, trials)
@@ -476,7 +539,7 @@ def run_grid(experiment: ExperimentConfig | str | Path, out: str | Path, *, tria
     fn = trial_fn or _trial_fn_from_env() or run_trial
     out = Path(out)
     with nullcontext() if scheduler is None else _dask_client(scheduler) as client:
-        selected = select_cells(exp, methods, candidates)
+        selected = select_cells(exp, methods, candidates, conditions)
         jobs = _prepare(out, exp, force, selected)
         with closing(_Recorder(out, exp, len(selected) - len(jobs), len(jobs), progress)) as rec:
             for cell, fut in _outcomes(fn, jobs, workers, client):

@@ -27,7 +27,7 @@ __all__ = ["trial_seed", "data_seed", "run_trial", "ROW_KEYS"]
 #: ``phase_seconds`` are timings, every other value is a function of the seeds alone.
 ROW_KEYS = ("method", "n_candidates", "trial", "seed", "data_seed", "ari", "par", "reference_accuracy",
             "n_concepts", "location_words", "par_by_word", "mu", "sd_distance", "mean_angles_deg",
-            "kappa", "concept_sizes", "true_concepts", "distance_mean", "distance_sd",
+            "kappa", "concept_sizes", "true_concepts", "distance_mean", "distance_sd", "num_warmup", "num_samples",
             "mutual_information", "iteration_words", "seconds", "phase_seconds")
 
 
@@ -73,6 +73,7 @@ def run_trial(method: str, n_candidates: int, trial: int, base_seed: int, config
         "kappa": m["kappa"], "concept_sizes": m["concept_sizes"],
         "true_concepts": [c.model_dump(mode="json") for c in spec.concepts],
         "distance_mean": spec.distance_mean, "distance_sd": spec.distance_sd,
+        "num_warmup": cfg.inference.num_warmup, "num_samples": cfg.inference.num_samples,
         "mutual_information": [max(it.mutual_information) for it in result.iterations],
         "iteration_words": [it.concept_words for it in result.iterations],
         "seconds": time.perf_counter() - start, "phase_seconds": result.seconds,

@@ -23,7 +23,8 @@ def fake_trial(method, n_candidates, trial, base_seed, config, language=None, pe
             "ari": float(rng.uniform(-1, 1)), "par": float(rng.uniform()),
             "reference_accuracy": float(rng.uniform()), "concept_sizes": rng.integers(0, 20, 4).tolist(),
             "par_by_word": {"mae": float(rng.uniform())}, "iterations": config["iterative"]["iterations"],
-            "per_concept": per_concept, "seconds": time.perf_counter() - start,
+            "per_concept": per_concept, "distance_mean": (language or {}).get("distance_mean"),
+            "seconds": time.perf_counter() - start,
             "phase_seconds": {"concept_learning": time.time() % 1}}
 
 

@@ -98,6 +98,60 @@ def test_experiment_toml_round_trip(tmp_path):
     assert load_experiment(tmp_path / "x.toml") == exp
 
 
+# --- conditions (Appendix B) -------------------------------------------------------------------
+
+def _conditions_exp(**over):
+    return experiment_from_dict({
+        "experiment": _table(**over), "rescam": {"iterative": {"iterations": 2}},
+        "conditions": [{"name": "near", "language": {"distance_mean": 1.0}},
+                       {"name": "far_long", "language": {"distance_mean": 6.0},
+                        "rescam": {"iterative": {"iterations": 5}}}]})
+
+
+def test_conditions_repeat_the_grid_with_their_settings(tmp_path):
+    exp = _conditions_exp(trials=2)
+    assert len(cells(exp)) == 2 * 3 * 2 * 2 and cells(exp)[:4] == [
+        Cell("baseline", 3, 0, "near"), Cell("mi", 3, 0, "near"), Cell("truewords", 3, 0, "near"),
+        Cell("baseline", 3, 0, "far_long")]
+    table = _run(exp, tmp_path / "a", trials=1)
+    assert len(table) == 12 and set(table["condition"]) == {"near", "far_long"}
+    by = table.groupby("condition")
+    assert by["iterations"].unique().to_dict() == {"far_long": [5], "near": [2]}
+    assert by["distance_mean"].unique().to_dict() == {"far_long": [6.0], "near": [1.0]}
+    # seeds ignore the condition: the same cell under two conditions is a paired comparison
+    assert by["seed"].apply(sorted).loc["near"] == by["seed"].apply(sorted).loc["far_long"]
+    first = (tmp_path / "a/trials.jsonl").read_text()
+    table = _run(exp, tmp_path / "a")                                   # resume to 2 trials
+    assert len(table) == 24 and (tmp_path / "a/trials.jsonl").read_text().startswith(first)
+    (tmp_path / "x.toml").write_text(experiment_to_toml(exp))
+    assert load_experiment(tmp_path / "x.toml") == exp
+    only = run_grid(exp, tmp_path / "b", workers=1, progress=False, trial_fn=fake_trial, conditions=["near"])
+    assert set(only["condition"]) == {"near"} and len(only) == 12
+
+
+@pytest.mark.parametrize("conditions, expected", [
+    ([{"name": "a"}, {"name": "a"}], "conditions: duplicate values ['a']"),
+    ([{"name": "bad", "rescam": {"inference": {"num_warmup": -1}}}], "conditions[0] (bad): inference.num_warmup"),
+    ([{"name": "bad", "language": {"distance_sd": 0.0}}], "conditions[0] (bad): distance_sd"),
+    ([{"name": "x", "seed": 1}], "conditions.0.seed: unknown key"),
+])
+def test_condition_errors_name_the_condition_and_key(conditions, expected):
+    with pytest.raises(ConfigError) as err:
+        experiment_from_dict({"experiment": _table(), "conditions": conditions})
+    assert expected in str(err.value), str(err.value)
+
+
+def test_appendix_b_config():
+    exp = load_experiment(REPO / "configs/appendixB.toml")
+    assert (exp.experiment.methods, exp.experiment.candidates, exp.experiment.trials) == (["rescam"], [3], 10)
+    assert len(exp.conditions) == 20 and len(cells(exp)) == 200
+    got = {(lang.distance_mean, cfg.inference.num_warmup, cfg.inference.num_samples)
+           for cfg, lang in (exp.settings(c.name) for c in exp.conditions)}
+    assert got == {(float(d), w, n) for d in range(1, 11) for w, n in ((50, 100), (500, 1000))}
+    cfg, _ = exp.settings("d03_mh1000")       # everything else is the paper's
+    assert cfg.priors == RescamConfig().priors and cfg.iterative == RescamConfig().iterative
+
+
 # --- cells and seeds ----------------------------------------------------------------------------
 
 def test_cell_order_interleaves_methods_within_j():
@@ -110,7 +164,7 @@ def test_cell_order_interleaves_methods_within_j():
 def test_seeds_are_stable_paired_and_distinct():
     assert (trial_seed(0, "rescam", 3, 0), data_seed(0, 3, 0)) == (1847579642, 1493495744)
     grid = cells(load_experiment(REPO / "configs/experiment1.toml"))
-    assert len({trial_seed(0, *c) for c in grid}) == len(grid)
+    assert len({trial_seed(0, *c[:3]) for c in grid}) == len(grid)
     assert len({data_seed(0, c.n_candidates, c.trial) for c in grid}) == 5 * 50
     assert data_seed(0, 3, 7) != data_seed(1, 3, 7) and trial_seed(0, "mi", 3, 7) != trial_seed(0, "clm", 3, 7)
 

@@ -1,0 +1,133 @@
+"""The report of a grid with ``[[conditions]]`` (paper Appendix B, Fig. B1).
+
+A conditions grid (e.g. ``configs/appendixB.toml``: distance means 1-10 m x two MH run lengths)
+repeats methods x J x trials per named condition; each row carries its ``condition``, its
+``distance_mean`` and the run length of concept learning (``num_warmup``, ``num_samples``).
+:func:`write_conditions_report` writes ``report.md`` with
+
+* mean ± sd (n) of ARI, PAR and reference accuracy per condition x method x J (``conditions.csv``);
+* Fig. B1 (``figB1_ari.png``, ``figB1_par.png``): the mean (error bars = sd) against the distance
+  mean, one line per run length (burn-in + iterations), when the distance mean varies;
+* the trend Appendix B describes, as numbers: per run length, the mean of each metric over the
+  distances up to ``near`` (default 6 m) and beyond it, and per distance which run length is higher.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from rescam.evaluation.figures import save_figure  # noqa: E402
+
+__all__ = ["has_conditions", "conditions_table", "plot_fig_b1", "trend_table", "write_conditions_report"]
+
+METRICS = {"ari": "ARI", "par": "PAR", "reference_accuracy": "reference accuracy"}
+FIG_B1 = {"ari": "figB1_ari.png", "par": "figB1_par.png"}
+
+
+def has_conditions(df: pd.DataFrame) -> bool:
+    return "condition" in df and df["condition"].fillna("").ne("").any()
+
+
+def _run_length(df: pd.DataFrame) -> pd.Series:
+    """'burn-in 50 + 100' per row (from num_warmup / num_samples; '?' where a row lacks them)."""
+    def label(rec) -> str:
+        w, n = rec.get("num_warmup"), rec.get("num_samples")
+        return "?" if pd.isna(w) or pd.isna(n) else f"burn-in {int(w)} + {int(n)}"
+    return df.apply(label, axis=1)
+
+
+def conditions_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Per condition x method x J: distance mean, run length, trials, and mean / sd / n per metric."""
+    df = df.assign(run_length=_run_length(df))
+    records = []
+    keys = ["condition", "method", "n_candidates"]
+    for (cond, method, j), g in df.groupby(keys, sort=False):
+        rec = {"condition": cond, "method": method, "J": int(j), "distance_mean": g["distance_mean"].iloc[0],
+               "run_length": g["run_length"].iloc[0], "trials": len(g)}
+        for metric in METRICS:
+            v = pd.to_numeric(g[metric], errors="coerce").dropna()
+            rec.update({f"{metric}_mean": v.mean(), f"{metric}_sd": v.std(), f"{metric}_n": len(v)})
+        records.append(rec)
+    return pd.DataFrame(records).sort_values(["method", "J", "run_length", "distance_mean"], kind="stable",
+                                             ignore_index=True)
+
+
+def plot_fig_b1(table: pd.DataFrame, metric: str, path) -> Path:
+    """Fig. B1: mean ``metric`` (error bars = sd) against the distance mean, a line per run length
+    (and per method / J when there are several)."""
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    for (method, j, length), g in table.groupby(["method", "J", "run_length"], sort=False):
+        g = g.sort_values("distance_mean")
+        several = table[["method", "J"]].drop_duplicates().shape[0] > 1
+        label = f"{method}, J={j}, {length}" if several else length
+        ax.errorbar(g["distance_mean"], g[f"{metric}_mean"], yerr=g[f"{metric}_sd"].fillna(0), marker="o",
+                    capsize=3, label=label)
+    ax.set_xlabel("mean distance to the reference object (m)")
+    ax.set_ylabel(METRICS[metric])
+    ax.set_ylim(min(0.0, float(table[f"{metric}_mean"].min()) - 0.05), 1.05)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return save_figure(fig, path)
+
+
+def trend_table(table: pd.DataFrame, near: float = 6.0) -> pd.DataFrame:
+    """Per method, J and run length: mean of each metric's condition means over distances <= ``near``
+    and > ``near`` (Appendix B: 'almost the same up to six, deteriorated beyond')."""
+    records = []
+    for (method, j, length), g in table.groupby(["method", "J", "run_length"], sort=False):
+        rec = {"method": method, "J": j, "run_length": length}
+        for metric in ("ari", "par"):
+            col = g[f"{metric}_mean"]
+            rec[f"{metric} d<={near:g}"] = col[g["distance_mean"] <= near].mean()
+            rec[f"{metric} d>{near:g}"] = col[g["distance_mean"] > near].mean()
+        records.append(rec)
+    return pd.DataFrame(records)
+
+
+def _fmt(x) -> str:
+    if isinstance(x, float):
+        return "-" if pd.isna(x) else f"{x:.3f}"
+    return str(x)
+
+
+def _md(table: pd.DataFrame) -> str:
+    if table.empty:
+        return "(none)\n"
+    lines = ["| " + " | ".join(map(str, table.columns)) + " |", "|" + "---|" * len(table.columns)]
+    lines += ["| " + " | ".join(_fmt(v) for v in row) + " |" for row in table.itertuples(index=False)]
+    return "\n".join(lines) + "\n"
+
+
+def _summary_md(table: pd.DataFrame) -> str:
+    show = table[["condition", "method", "J", "distance_mean", "run_length", "trials"]].copy()
+    for metric, name in METRICS.items():
+        show[name] = [("-" if n == 0 else f"{m:.3f} ± {_fmt(s)} (n={n})") for m, s, n in
+                      zip(table[f"{metric}_mean"], table[f"{metric}_sd"], table[f"{metric}_n"])]
+    return _md(show)
+
+
+def write_conditions_report(directory: Path, df: pd.DataFrame, out: Path, near: float = 6.0) -> Path:
+    """``report.md``, ``conditions.csv`` and Fig. B1 of a conditions grid (module docstring)."""
+    table = conditions_table(df)
+    table.to_csv(out / "conditions.csv", index=False)
+    sections = [f"# Conditions report: {directory}\n",
+                f"- source: `{directory / 'trials.jsonl'}`; {len(df)} rows; {table['condition'].nunique()} "
+                f"conditions; methods {', '.join(sorted(df['method'].unique()))}\n",
+                "## Summary (mean ± sd (n) per condition, method and J; also conditions.csv)\n",
+                _summary_md(table)]
+    if table["distance_mean"].nunique() > 1:
+        sections.append("## Fig. B1: scores against the mean distance to the reference object\n")
+        for metric, name in FIG_B1.items():
+            plot_fig_b1(table, metric, out / name)
+            sections.append(f"- {METRICS[metric]}: ![{METRICS[metric]}]({name})")
+        sections.append(f"\n## Trend (mean of the condition means, distances <= {near:g} m and beyond)\n")
+        sections.append(_md(trend_table(table, near)))
+    path = out / "report.md"
+    path.write_text("\n".join(sections) + "\n")
+    return path

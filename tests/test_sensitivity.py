@@ -1,0 +1,57 @@
+"""The report of a conditions grid (evaluation/sensitivity.py, Appendix B's Fig. B1).
+
+Synthetic rows with a known trend: ARI is flat up to 6 m and falls beyond with the short run, and
+falls less with the long run. The tables must give exactly the means of the rows, the trend table
+the means over distances, and the report must link Fig. B1."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from rescam.evaluation.report import load_rows, write_report
+from rescam.evaluation.sensitivity import conditions_table, trend_table
+
+
+def _ari(d, long_run):
+    return 0.9 if d <= 6 else 0.9 - (0.05 if long_run else 0.15) * (d - 6)
+
+
+@pytest.fixture
+def grid(tmp_path):
+    rng = np.random.default_rng(0)
+    rows = []
+    for long_run, (w, n) in ((False, (50, 100)), (True, (500, 1000))):
+        for d in range(1, 11):
+            for t in range(3):
+                rows.append({"condition": f"d{d:02d}_{'mh1000' if long_run else 'mh100'}", "method": "rescam",
+                             "n_candidates": 3, "trial": t, "seed": t, "distance_mean": float(d),
+                             "num_warmup": w, "num_samples": n,
+                             "ari": _ari(d, long_run) + [-0.01, 0.0, 0.01][t],
+                             "par": float(rng.uniform(0.8, 1.0)), "reference_accuracy": 0.9})
+    (tmp_path / "trials.jsonl").write_text("\n".join(json.dumps(r) for r in rows) + "\n")
+    return tmp_path
+
+
+def test_conditions_table_and_trend(grid):
+    df = load_rows(grid)
+    assert len(df) == 60                     # rows of different conditions are not duplicates
+    table = conditions_table(df)
+    assert len(table) == 20 and set(table["run_length"]) == {"burn-in 50 + 100", "burn-in 500 + 1000"}
+    far = table[(table["distance_mean"] == 9.0) & (table["run_length"] == "burn-in 50 + 100")].iloc[0]
+    assert far["ari_mean"] == pytest.approx(_ari(9, False)) and far["ari_sd"] == pytest.approx(0.01)
+    assert far["trials"] == 3
+    trend = trend_table(table).set_index("run_length")
+    assert trend.loc["burn-in 50 + 100", "ari d<=6"] == pytest.approx(0.9)
+    assert trend.loc["burn-in 50 + 100", "ari d>6"] == pytest.approx(np.mean([_ari(d, False) for d in (7, 8, 9, 10)]))
+    assert trend.loc["burn-in 500 + 1000", "ari d>6"] > trend.loc["burn-in 50 + 100", "ari d>6"]
+
+
+def test_conditions_report_links_fig_b1(grid):
+    path = write_report(grid)
+    text = path.read_text()
+    assert "Fig. B1" in text and "(figB1_ari.png)" in text and "(figB1_par.png)" in text
+    for name in ("figB1_ari.png", "figB1_par.png", "conditions.csv"):
+        assert (path.parent / name).stat().st_size > 0
+    assert len(pd.read_csv(path.parent / "conditions.csv")) == 20
