@@ -52,7 +52,7 @@ TRIALS, FAILURES, EXPERIMENT, TABLE, PROGRESS = (
     "trials.jsonl", "failures.jsonl", "experiment.toml", "table.csv", "progress.json")
 
 #: Trials a local worker process runs before it is replaced (bounds its memory, see _new_pool).
-TASKS_PER_WORKER = 4
+TASKS_PER_WORKER = 16
 
 #: Testing hook: ``module:function`` of a cheap trial function used when ``trial_fn`` is not given.
 TRIAL_FN_ENV = "RESCAM_GRID_TRIAL_FN"
@@ -360,8 +360,11 @@ def _in_process(fn: TrialFn, jobs: Jobs) -> Iterator[tuple[Cell, Future]]:
 
 
 def _new_pool(workers: int) -> ProcessPoolExecutor:
-    # workers are replaced after TASKS_PER_WORKER trials: every MCMC.run leaves compiled programs
-    # in JAX's in-memory caches, so a long-lived worker's memory only grows
+    # workers are replaced after TASKS_PER_WORKER trials, as a backstop: every MCMC.run (TRUEWORDS)
+    # leaves a compiled program in JAX's caches (fit._bound_memory_maps clears them past a limit).
+    # Algorithm 1's fits go through fit.run_chains, traced once per shape per process, so a worker
+    # that lives longer reuses those traces: replacing it every few trials cost a new trace and a
+    # cache load per shape (about 2 s each, several shapes per trial)
     return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
                                initializer=_exit_with_parent, initargs=(os.getpid(),),
                                max_tasks_per_child=TASKS_PER_WORKER)
