@@ -82,7 +82,7 @@ def concept_angle_loglik(data: Data, rest, c, kappa, angles):
     return per_scene @ jax.nn.one_hot(c, angles.shape[1], dtype=per_scene.dtype)
 
 
-def nu_collapsed_mh(key, data: Data, sites: dict, hyper: Hyper, grid: int = 36):
+def nu_collapsed_mh(key, data: Data, sites: dict, hyper: Hyper, grid: int = 36, extra=None):
     """Independence Metropolis-Hastings on every nu_s with pi summed out (eqs. 2, 5, 7).
 
     The proposal is piecewise uniform over ``grid`` cells of the circle, each cell weighted by the
@@ -90,11 +90,14 @@ def nu_collapsed_mh(key, data: Data, sites: dict, hyper: Hyper, grid: int = 36):
     ratio uses the exact target, so the grid only shapes the proposal. Why: given pi, nu_s is tied to
     the candidates its scenes currently use, and with many candidates (J = 20) a concept could sit at
     a wrong direction explained by distractors. Summing pi out makes the move exact only if pi is
-    redrawn before anything conditions on it: :func:`update_discrete` does that next."""
+    redrawn before anything conditions on it: :func:`update_discrete` does that next.
+    ``extra`` [N, J] is added to the per-candidate terms (ReSCAM+O: log omega_{C^O_n}(O_nj), eq. 17)."""
     c, kappa = sites["C"], sites["kappa"]
     s = kappa.shape[0]
     width = 2.0 * math.pi / grid
     rest = log_candidate_rest(data, sites["mu"], sites["lam"], hyper.e)
+    if extra is not None:
+        rest = rest + extra
     prior = hyper.cfg.priors.nu
 
     def target(angles):  # [M, S] -> [M, S]

@@ -20,20 +20,27 @@ from numpyro.infer import MCMC
 from rescam.config import ConfigError, RescamConfig
 from rescam.jaxsetup import configure_jax
 from rescam.models.rescam import SITES, Hyper, rescam_model
+from rescam.models.rescam_o import OBJECT_SITES, rescam_o_model
 from rescam.scenes.arrays import SceneArrays
 
 from .kernel import ReSCAMGibbs
+from .kernel_o import ReSCAMOGibbs
 
 # ArviZ takes a Numba code path when Numba is installed (the segmenter needs it), and that
 # path's MCSE of the sd converts a 1-element array with float(), an error on numpy >= 2.4.
 az.Numba.disable_numba()
 
-__all__ = ["Fit", "fit", "check_data", "model_kwargs", "to_inference_data", "convergence", "draws"]
+__all__ = ["Fit", "fit", "check_data", "model_kwargs", "to_inference_data", "convergence", "draws", "MODELS"]
+
+#: The models ``fit`` learns, with their kernels: ReSCAM (section 3) and ReSCAM+O (section 4).
+MODELS = {"rescam": (rescam_model, ReSCAMGibbs), "rescam+o": (rescam_o_model, ReSCAMOGibbs)}
 
 STATS = ("log_joint", "n_occupied", "accept_prob")
 DIMS = {
     "nu": ["concept"], "kappa": ["concept"], "phi": ["concept", "word"], "psi": ["word"],
     "C": ["scene"], "pi": ["scene"], "z": ["scene"],
+    "nu_O": ["category"], "omega": ["category", "recognised"], "phi_O": ["category", "word"],
+    "C_O": ["scene"], "z_O": ["scene"],
 }
 INVARIANT = ("mu", "lam", "log_joint", "n_occupied")  # diagnosable under label switching
 
@@ -49,10 +56,20 @@ class Fit:
     seconds: float
 
 
-def check_data(arrays: SceneArrays, cfg: RescamConfig) -> None:
+def check_data(arrays: SceneArrays, cfg: RescamConfig, model: str = "rescam") -> None:
     """Model-level checks the scene format cannot make: eq. (2) needs every non-reference distance
-    in [0, e], so a scene with two candidates beyond e has zero likelihood."""
+    in [0, e], so a scene with two candidates beyond e has zero likelihood; ReSCAM+O needs every
+    candidate's recognised category in 0 .. K-1 (eq. 17)."""
     arrays.validate()
+    if model == "rescam+o":
+        k = cfg.priors.objects.categories
+        bad = np.argwhere(arrays.cand_mask & ((arrays.category < 0) | (arrays.category >= k)))
+        if bad.size:
+            n, j = (int(i) for i in bad[0])
+            raise ConfigError(
+                f"category: {arrays.scene_ids[n]} candidate {j} has category {int(arrays.category[n, j])}, but "
+                f"ReSCAM+O needs every candidate's recognised category in 0..{k - 1} "
+                f"(priors.objects.categories = {k})")
     e = cfg.model.distractor_max_distance
     beyond = np.sum((arrays.distance > e) & arrays.cand_mask, axis=1)
     bad = np.flatnonzero(beyond >= 2)
@@ -64,23 +81,27 @@ def check_data(arrays: SceneArrays, cfg: RescamConfig) -> None:
         )
 
 
-def model_kwargs(arrays: SceneArrays, hyper: Hyper, words=None, word_mask=None) -> dict:
-    """Keyword arguments of :func:`rescam_model` (and so of the kernel) for these arrays."""
-    return dict(
+def model_kwargs(arrays: SceneArrays, hyper: Hyper, words=None, word_mask=None, model: str = "rescam") -> dict:
+    """Keyword arguments of :func:`rescam_model` / :func:`rescam_o_model` (and so of the kernel)."""
+    kw = dict(
         x=jnp.asarray(arrays.x, jnp.float32),
         w=jnp.asarray(arrays.words if words is None else words, jnp.int32),
         cand_mask=jnp.asarray(arrays.cand_mask),
         word_mask=jnp.asarray(arrays.word_mask if word_mask is None else word_mask),
         hyper=hyper,
     )
+    if model == "rescam+o":
+        kw["category"] = jnp.asarray(arrays.category, jnp.int32)
+    return kw
 
 
 DRIVERS = ("mcmc", "scan")
 
 
 def fit(arrays: SceneArrays, cfg: RescamConfig, *, words=None, word_mask=None, vocab_size=None,
-        seed: int | None = None, driver: str = "mcmc") -> Fit:
-    """Learn concepts from ``arrays`` (TRUEWORDS) or from L word lists ``words`` [L, N, T].
+        seed: int | None = None, driver: str = "mcmc", model: str = "rescam") -> Fit:
+    """Learn concepts from ``arrays`` (TRUEWORDS) or from L word lists ``words`` [L, N, T], with
+    ``model`` ReSCAM or ReSCAM+O (``"rescam+o"``, which also reads ``arrays.category``).
 
     ``driver="mcmc"`` runs :class:`ReSCAMGibbs` under ``numpyro.infer.MCMC``; ``"scan"`` runs the
     same kernel, the same keys and the same sweeps in :func:`run_chains`, one jitted program that
@@ -88,34 +109,36 @@ def fit(arrays: SceneArrays, cfg: RescamConfig, *, words=None, word_mask=None, v
     1 s each; Algorithm 1 makes 21 fits per trial). Both give the same draws
     (``tests/test_driver.py``)."""
     configure_jax()
-    check_data(arrays, cfg)
     if driver not in DRIVERS:
         raise ValueError(f"driver: unknown driver {driver!r} (choose from {', '.join(DRIVERS)})")
+    if model not in MODELS:
+        raise ValueError(f"model: unknown model {model!r} (choose from {', '.join(MODELS)})")
+    check_data(arrays, cfg, model)
     inf = cfg.inference
     hyper = Hyper(cfg, int(vocab_size or arrays.vocab_size))
-    kwargs = model_kwargs(arrays, hyper, words, word_mask)
+    kwargs = model_kwargs(arrays, hyper, words, word_mask, model)
     key = jax.random.PRNGKey(inf.seed if seed is None else seed)
     start = time.perf_counter()
     if driver == "mcmc":
-        mcmc = _mcmc(inf.num_warmup, inf.num_samples, inf.num_chains)
+        mcmc = _mcmc(inf.num_warmup, inf.num_samples, inf.num_chains, model)
         mcmc.run(key, extra_fields=STATS, **kwargs)
         _bound_memory_maps()
         samples = jax.tree.map(np.asarray, mcmc.get_samples(group_by_chain=True))
         stats = {k: np.asarray(v) for k, v in mcmc.get_extra_fields(group_by_chain=True).items()}
     else:
         samples, stats = jax.tree.map(np.asarray, run_chains(key, kwargs, inf.num_warmup, inf.num_samples,
-                                                             inf.num_chains))
+                                                             inf.num_chains, MODELS[model][1]))
     n_lists = kwargs["w"].shape[0] if kwargs["w"].ndim == 3 else None
     return Fit(samples, stats, hyper, n_lists, time.perf_counter() - start)
 
 
-@functools.partial(jax.jit, static_argnums=(2, 3, 4))
-def run_chains(key, kwargs: dict, num_warmup: int, num_samples: int, num_chains: int):
+@functools.partial(jax.jit, static_argnums=(2, 3, 4, 5))
+def run_chains(key, kwargs: dict, num_warmup: int, num_samples: int, num_chains: int, kernel_class=ReSCAMGibbs):
     """What ``MCMC(ReSCAMGibbs(), ..., chain_method="vectorized").run(key, **kwargs)`` computes,
     as one jitted function of the data: the same key split into chains, the same ``init``, the
     same ``sample`` calls; ``lax.scan`` over the sweeps keeps the draws after warm-up.
     Returns (samples, stats) shaped [chains, draws, ...] like ``get_samples(group_by_chain=True)``."""
-    kernel = ReSCAMGibbs(rescam_model)
+    kernel = kernel_class()
     keys = key if num_chains == 1 else jax.random.split(key, num_chains)
     state = kernel.init(keys, num_warmup, None, (), kwargs)
 
@@ -149,12 +172,13 @@ def _bound_memory_maps(share: float = 0.5) -> None:
 
 
 @functools.lru_cache(maxsize=16)
-def _mcmc(num_warmup: int, num_samples: int, num_chains: int) -> MCMC:
+def _mcmc(num_warmup: int, num_samples: int, num_chains: int, model: str = "rescam") -> MCMC:
     """One ``MCMC`` per run length, reused: with ``jit_model_args`` the data (and the static
     ``Hyper``) are arguments of the sampling loop, so a second fit of the same shape in this
     process reuses the traced and compiled loop (Algorithm 1 fits K lists 21 times per trial), and
     a new process reads it from the persistent cache. Each ``run`` starts fresh chains."""
-    return MCMC(ReSCAMGibbs(rescam_model), num_warmup=num_warmup, num_samples=num_samples,
+    model_fn, kernel_class = MODELS[model]
+    return MCMC(kernel_class(model_fn), num_warmup=num_warmup, num_samples=num_samples,
                 num_chains=num_chains, chain_method="vectorized", progress_bar=False, jit_model_args=True)
 
 
@@ -174,8 +198,11 @@ def to_inference_data(fit: Fit, list_index: int | None = None, vocab=None) -> az
     coords = {"concept": np.arange(fit.hyper.s_max)}
     if vocab is not None:
         coords["word"] = list(vocab)
+    if "C_O" in samples:
+        k = fit.hyper.cfg.priors.objects.categories
+        coords.update(category=np.arange(k), recognised=np.arange(k))
     return az.from_dict(
-        posterior={k: samples[k] for k in SITES},
+        posterior={k: samples[k] for k in SITES + OBJECT_SITES if k in samples},
         sample_stats={"log_joint": stats["log_joint"], "n_occupied": stats["n_occupied"],
                       "kappa_accept_prob": stats["accept_prob"]},
         coords=coords, dims=DIMS,

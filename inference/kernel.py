@@ -46,6 +46,7 @@ Algorithm 8 (empty slots as auxiliary tables); Sagara et al., sections 3.2-3.3.2
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -111,18 +112,28 @@ class ReSCAMGibbs(MCMCKernel):
         if init_params is not None:
             raise NotImplementedError("ReSCAMGibbs draws its own initial state; init_params is not used")
         self._num_warmup = int(num_warmup)
-        data, hyper = data_from_kwargs(model_kwargs)
-        # module-level jitted functions with the data as arguments: one trace per shape per process
-        return (_INIT_ONE if is_prng_key(rng_key) else _INIT_MANY)(rng_key, data, hyper)
+        data, hyper = self.data_from_kwargs(model_kwargs)
+        # cached jitted functions with the data as arguments: one trace per shape per process
+        init_one, init_many = _init_functions(type(self))
+        return (init_one if is_prng_key(rng_key) else init_many)(rng_key, data, hyper)
+
+    # The data of the kernel and its vmap axes over word lists (subclasses add observations).
+    @staticmethod
+    def data_from_kwargs(model_kwargs: dict):
+        return data_from_kwargs(model_kwargs)
 
     @staticmethod
-    def _init_chain(key, data: Data, hyper: Hyper):
+    def list_axes():
+        return _list_axes()
+
+    @classmethod
+    def _init_chain(cls, key, data: Data, hyper: Hyper):
         k_state, k_lists = jax.random.split(key)
         if data.words.ndim == 2:
-            lists = ReSCAMGibbs._init_list(k_lists, data, hyper)
+            lists = cls._init_list(k_lists, data, hyper)
         else:
             keys = jax.random.split(k_lists, data.words.shape[0])
-            lists = jax.vmap(ReSCAMGibbs._init_list, in_axes=(0, _list_axes(), None))(keys, data, hyper)
+            lists = jax.vmap(cls._init_list, in_axes=(0, cls.list_axes(), None))(keys, data, hyper)
         return ReSCAMGibbsState(jnp.zeros((), jnp.int32), *lists, k_state)  # lists: 6 per-list fields
 
     @staticmethod
@@ -150,7 +161,7 @@ class ReSCAMGibbs(MCMCKernel):
 
     # ---- sample -----------------------------------------------------------------------------
     def sample(self, state, model_args, model_kwargs):
-        data, hyper = data_from_kwargs(model_kwargs)
+        data, hyper = self.data_from_kwargs(model_kwargs)
         if is_prng_key(state.rng_key):
             return self._sample_chain(state, data, hyper)
         return jax.vmap(self._sample_chain, in_axes=(0, None, None))(state, data, hyper)
@@ -162,7 +173,7 @@ class ReSCAMGibbs(MCMCKernel):
             out = self._sweep(k_sweep, *args)
         else:
             keys = jax.random.split(k_sweep, data.words.shape[0])
-            out = jax.vmap(self._sweep, in_axes=(0, 0, 0, 0, None, _list_axes(), None))(keys, *args)
+            out = jax.vmap(self._sweep, in_axes=(0, 0, 0, 0, None, self.list_axes(), None))(keys, *args)
         return ReSCAMGibbsState(state.i + 1, *out, state.distance_start, key)
 
     def _sweep(self, key, sites, log_step, start, i, data: Data, hyper: Hyper):
@@ -190,21 +201,23 @@ class ReSCAMGibbs(MCMCKernel):
         return jnp.where(i < self._num_warmup, new, log_step).astype(jnp.float32)
 
     def _log_joint(self, data: Data, hyper: Hyper, sites: dict):
-        kwargs = dict(
-            x=jnp.stack([data.distance, data.angle], -1),
-            w=data.words,
-            cand_mask=data.cand_mask,
-            word_mask=data.word_mask,
-            hyper=hyper,
-        )
-        return log_density(self._model, (), kwargs, sites)[0].astype(jnp.float32)
+        return log_density(self._model, (), self._model_kwargs(data, hyper), sites)[0].astype(jnp.float32)
+
+    @staticmethod
+    def _model_kwargs(data: Data, hyper: Hyper) -> dict:
+        return dict(x=jnp.stack([data.distance, data.angle], -1), w=data.words, cand_mask=data.cand_mask,
+                    word_mask=data.word_mask, hyper=hyper)
 
     def get_diagnostics_str(self, state):
         return f"kappa acc. {jnp.mean(state.accept_prob):.2f}"
 
 
-_INIT_ONE = jax.jit(ReSCAMGibbs._init_chain)
-_INIT_MANY = jax.jit(jax.vmap(ReSCAMGibbs._init_chain, in_axes=(0, None, None)))
+@functools.lru_cache(maxsize=None)
+def _init_functions(kernel_class):
+    """Jitted ``_init_chain`` of a kernel class for one key and for a batch of keys (vectorized
+    chains); built once per class, so every ``init`` of a shape after the first reuses its trace."""
+    init = kernel_class._init_chain
+    return jax.jit(init), jax.jit(jax.vmap(init, in_axes=(0, None, None)))
 
 
 def _list_axes() -> Data:

@@ -250,3 +250,56 @@ class LocationWordSequence(Distribution):
         log_psi = jnp.log(self.psi[value])
         per_pos = jnp.where(self._is_location_slot(), log_phi, log_psi)
         return jnp.sum(jnp.where(self.word_mask, per_pos, 0.0), axis=-1)
+
+
+def object_position_probs(z, word_mask):
+    """Eq. (23) given z^R: z^O uniform over the other real positions (z^O != z^R, section 4.2). A
+    one-word utterance has no other position; there z^O = z^R and the scene has no object word (its
+    word factor in :class:`LocationObjectWordSequence` is 1), so every segmentation stays possible."""
+    t = word_mask.shape[-1]
+    other = word_mask & (jnp.arange(t) != jnp.expand_dims(z, -1))
+    alone = jnp.sum(other, -1, keepdims=True) == 0
+    m = jnp.where(alone, jnp.arange(t) == jnp.expand_dims(z, -1), other).astype(jnp.float32)
+    return m / jnp.sum(m, -1, keepdims=True)
+
+
+class LocationObjectWordSequence(Distribution):
+    """Eqs. (20)-(21): w_ni ~ Mult(phi^R_{C^R_n}) at i = z^R_n, Mult(phi^O_{C^O_n}) at i = z^O_n
+    (when z^O_n != z^R_n), Mult(psi) elsewhere; positions off ``word_mask`` are 0.
+
+    ``phi_r`` and ``phi_o`` [N, V] are the rows of each scene's concept and object category."""
+
+    is_discrete = True
+    arg_constraints = {}
+
+    def __init__(self, phi_r, phi_o, psi, z, z_o, word_mask, *, validate_args=None):
+        self.phi_r, self.phi_o, self.psi, self.z, self.z_o, self.word_mask = phi_r, phi_o, psi, z, z_o, word_mask
+        n, t = word_mask.shape
+        super().__init__(batch_shape=(n,), event_shape=(t,), validate_args=validate_args)
+
+    @constraints.dependent_property(is_discrete=True, event_dim=1)
+    def support(self):
+        return constraints.integer_interval(0, self.psi.shape[-1] - 1)
+
+    def _slots(self):
+        pos = jnp.arange(self.word_mask.shape[-1])
+        loc = pos == jnp.expand_dims(self.z, -1)
+        obj = (pos == jnp.expand_dims(self.z_o, -1)) & ~loc
+        return loc, obj
+
+    def sample(self, key, sample_shape=()):
+        k1, k2, k3 = jax.random.split(key, 3)
+        shape = tuple(sample_shape) + self.word_mask.shape
+        other = jax.random.categorical(k1, jnp.log(self.psi), shape=shape)
+        loc_w = jax.random.categorical(k2, jnp.log(self.phi_r), shape=shape[:-1])
+        obj_w = jax.random.categorical(k3, jnp.log(self.phi_o), shape=shape[:-1])
+        loc, obj = self._slots()
+        w = jnp.where(loc, loc_w[..., None], jnp.where(obj, obj_w[..., None], other))
+        return jnp.where(self.word_mask, w, 0).astype(jnp.int32)
+
+    def log_prob(self, value):
+        loc, obj = self._slots()
+        per_pos = jnp.where(loc, jnp.log(jnp.take_along_axis(self.phi_r, value, axis=-1)),
+                            jnp.where(obj, jnp.log(jnp.take_along_axis(self.phi_o, value, axis=-1)),
+                                      jnp.log(self.psi[value])))
+        return jnp.sum(jnp.where(self.word_mask, per_pos, 0.0), axis=-1)

@@ -41,7 +41,7 @@ from .distributions import (
     RelativeLocations,
 )
 
-__all__ = ["Hyper", "rescam_model", "SITES"]
+__all__ = ["Hyper", "rescam_model", "concept_sites", "SITES"]
 
 SITES = ("mu", "lam", "nu", "kappa", "phi", "psi", "C", "pi", "z")
 
@@ -80,8 +80,23 @@ jax.tree_util.register_pytree_node(Hyper, lambda h: ((), (h.cfg, h.vocab_size)),
 def rescam_model(x=None, w=None, *, cand_mask, word_mask, hyper: Hyper, utterance_log_weight=None):
     """The ReSCAM generative model (eqs. 1-14). ``x`` [N, J, 2] and ``w`` [N, T] are observed when given;
     with both None, ``numpyro.infer.Predictive`` draws prior-predictive scenes of the masks' shape."""
-    pr = hyper.cfg.priors
     n, _ = cand_mask.shape
+    mu, lam, nu, kappa, phi, psi, c = concept_sites(hyper, n)
+    with numpyro.plate("scenes", n):
+        pi = numpyro.sample("pi", dist.Categorical(probs=_uniform_over(cand_mask)))  # eq. (7)
+        z = numpyro.sample("z", dist.Categorical(probs=_uniform_over(word_mask)))  # eq. (13)
+        numpyro.sample(  # eqs. (1)-(2)
+            "x", RelativeLocations(pi, mu, lam, nu[c], kappa[c], cand_mask, hyper.e), obs=x
+        )
+        numpyro.sample("w", LocationWordSequence(phi[c], psi, z, word_mask), obs=w)  # eqs. (9)-(10)
+    if utterance_log_weight is not None:  # eqs. (9) and (14): constants given the word sequences
+        numpyro.factor("utterance", jnp.sum(utterance_log_weight))
+
+
+def concept_sites(hyper: Hyper, n: int):
+    """The sites ReSCAM and ReSCAM+O share, in this order: lam, mu (eqs. 3-4), nu, kappa, phi (eqs.
+    5, 6, 11, one per concept), psi (eq. 12) and the partition C (eq. 8)."""
+    pr = hyper.cfg.priors
     s, v = hyper.s_max, hyper.vocab_size
     lam = numpyro.sample("lam", dist.Gamma(pr.distance.a0, pr.distance.b0))  # eq. (4)
     mu = numpyro.sample(  # eq. (3)
@@ -93,15 +108,7 @@ def rescam_model(x=None, w=None, *, cand_mask, word_mask, hyper: Hyper, utteranc
         phi = numpyro.sample("phi", dist.Dirichlet(jnp.full(v, pr.words.beta_R)))  # eq. (11)
     psi = numpyro.sample("psi", dist.Dirichlet(jnp.full(v, pr.words.beta_psi)))  # eq. (12)
     c = numpyro.sample("C", hyper.partition_prior(n))  # eq. (8)
-    with numpyro.plate("scenes", n):
-        pi = numpyro.sample("pi", dist.Categorical(probs=_uniform_over(cand_mask)))  # eq. (7)
-        z = numpyro.sample("z", dist.Categorical(probs=_uniform_over(word_mask)))  # eq. (13)
-        numpyro.sample(  # eqs. (1)-(2)
-            "x", RelativeLocations(pi, mu, lam, nu[c], kappa[c], cand_mask, hyper.e), obs=x
-        )
-        numpyro.sample("w", LocationWordSequence(phi[c], psi, z, word_mask), obs=w)  # eqs. (9)-(10)
-    if utterance_log_weight is not None:  # eqs. (9) and (14): constants given the word sequences
-        numpyro.factor("utterance", jnp.sum(utterance_log_weight))
+    return mu, lam, nu, kappa, phi, psi, c
 
 
 def _uniform_over(mask):

@@ -135,6 +135,18 @@ class WordPriors(_Strict):
     beta_psi: PosFloat = 0.1
 
 
+class ObjectPriors(_Strict):
+    """ReSCAM+O (section 4.2; values of section 6.1): K object categories, alpha^O of eq. (19),
+    beta^O of eq. (22), and omega of eq. (17): ``"one_hot"`` (omega_k = e_k, section 6.1: category k
+    is recognised as k) or a positive number, the concentration of a symmetric Dirichlet prior on
+    each omega_k (then omega is learned by its conjugate draw)."""
+
+    categories: Annotated[int, Field(ge=1, le=1000)] = 5
+    alpha_O: PosFloat = 1.0
+    beta_O: PosFloat = 0.1
+    omega: Union[Literal["one_hot"], PosFloat] = "one_hot"
+
+
 class Priors(_Strict):
     @model_validator(mode="before")
     @classmethod
@@ -152,6 +164,7 @@ class Priors(_Strict):
     kappa: KappaPrior = LogNormalPrior()
     partition: PartitionPrior = CRPPrior()
     words: WordPriors = WordPriors()
+    objects: ObjectPriors = ObjectPriors()     # ReSCAM+O only
 
 
 class ModelSettings(_Strict):

@@ -1,0 +1,183 @@
+"""Full conditionals of ReSCAM+O (eqs. 17-23) on top of ReSCAM's (:mod:`.conditionals`).
+
+The sweep of :class:`rescam.inference.kernel_o.ReSCAMOGibbs`:
+
+1. every ReSCAM parameter by :func:`~.conditionals.update_parameters`, on the words with the
+   object-word positions masked out (so psi, eq. 12, counts neither the location nor the object
+   word); then phi^O (eq. 22), nu^O (eq. 19) and, when learned, omega (eq. 17) by their conjugate
+   Dirichlet draws (:func:`draw_object_parameters`);
+2. nu by the collapsed MH move, pi summed out given C^O (the candidate terms gain
+   log omega_{C^O_n}(O_nj));
+3. C^R_n (eq. 8) by sequential CRP Gibbs with **everything else of the scene summed out**: the
+   reference pi_n, the object category C^O_n and both word positions (z^R_n, z^O_n);
+4. (pi_n, C^O_n) jointly given C^R_n, with the word positions summed out: with the one-hot omega of
+   section 6.1, C^O_n is fixed by the reference's recognised category, so drawing them apart would
+   lock pi_n to candidates of its current category;
+5. (z^R_n, z^O_n) jointly given C^R_n, C^O_n (eq. 23: z^O != z^R; a one-word utterance has
+   z^O = z^R and no object word, :func:`rescam.models.distributions.object_position_probs`).
+
+Steps 3-5 are one blocked draw of every per-scene latent given the parameters (C^R by Gibbs over
+the scenes, the rest from its exact conditional), so the chain is a valid (partially collapsed)
+Gibbs sampler; ``tests/test_conditionals_o.py`` checks steps 3-5 against enumeration.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax.scipy.special import logsumexp
+
+from rescam.models.distributions import inverse_cdf_categorical
+from rescam.models.rescam import Hyper
+
+from .conditionals import TINY, Data, _dirichlet, crp_gibbs, log_reference_table, nu_collapsed_mh
+
+__all__ = ["DataO", "log_object_table", "log_word_pair_table", "object_word_mask", "draw_object_parameters",
+           "draw_scene_latents", "update_discrete_o", "object_words"]
+
+
+class DataO(NamedTuple):
+    """One word list's observations for ReSCAM+O: ReSCAM's plus each candidate's recognised
+    category (``category`` [N, J], -1 for padding)."""
+
+    distance: jax.Array
+    angle: jax.Array
+    cand_mask: jax.Array
+    words: jax.Array
+    word_mask: jax.Array
+    category: jax.Array
+
+
+def as_data(data: DataO) -> Data:
+    return Data(data.distance, data.angle, data.cand_mask, data.words, data.word_mask)
+
+
+def omega_matrix(sites: dict, hyper: Hyper):
+    """omega [K, K] (row k: p(O | C^O = k)); the one-hot identity of section 6.1 unless learned."""
+    return sites["omega"] if "omega" in sites else jnp.eye(hyper.cfg.priors.objects.categories)
+
+
+def log_object_table(data: DataO, omega):
+    """log p(O_nj | C^O_n = k, omega) of eq. (17) for every candidate j as the reference -> [N, J, K]
+    (-inf for padded candidates and for categories outside omega's support)."""
+    cat = jnp.clip(data.category, 0, omega.shape[1] - 1)
+    table = jnp.log(jnp.maximum(omega.T[cat], 0.0))                  # [N, J, K]
+    return jnp.where((data.cand_mask & (data.category >= 0))[..., None], table, -jnp.inf)
+
+
+def _pair_mask(word_mask):
+    """[N, T, T]: the (z^R, z^O) pairs of eq. (23): distinct real positions, or (0, 0) for a
+    one-word utterance (no object word)."""
+    t = word_mask.shape[1]
+    eye = jnp.eye(t, dtype=bool)
+    real = word_mask[:, :, None] & word_mask[:, None, :]
+    alone = (jnp.sum(word_mask, 1) == 1)[:, None, None]
+    return jnp.where(alone, real & eye, real & ~eye)
+
+
+def log_word_pair_table(data: DataO, phi, phi_o, psi):
+    """log p(w_n, z^R_n = i, z^O_n = i' | C^R_n = s, C^O_n = k) of eqs. (13), (20)-(23), up to the
+    constant prod_i psi(w_ni) -> [N, T, T, S, K]."""
+    w = data.words
+    log_psi = jnp.log(jnp.maximum(psi, TINY))[w]                      # [N, T]
+    a = jnp.log(jnp.maximum(phi, TINY)).T[w] - log_psi[..., None]       # [N, T, S]
+    b = jnp.log(jnp.maximum(phi_o, TINY)).T[w] - log_psi[..., None]     # [N, T, K]
+    pairs = _pair_mask(data.word_mask)
+    distinct = ~jnp.eye(w.shape[1], dtype=bool)
+    log_prior = -jnp.log(jnp.sum(pairs, axis=(1, 2)).astype(jnp.float32))  # uniform over the pairs
+    table = (a[:, :, None, :, None] + jnp.where(distinct[None, :, :, None, None], b[:, None, :, None, :], 0.0)
+             + log_prior[:, None, None, None, None])
+    return jnp.where(pairs[..., None, None], table, -jnp.inf)
+
+
+def object_word_mask(data: DataO, z, z_o) -> DataO:
+    """The data with each scene's object-word position masked out (where it is not the location
+    word): what psi (eq. 12) and the ReSCAM parameter draws see."""
+    pos = jnp.arange(data.words.shape[1])
+    obj = (pos == z_o[:, None]) & (z_o != z)[:, None]
+    return data._replace(word_mask=data.word_mask & ~obj)
+
+
+def object_words(data: DataO, z, z_o):
+    """(w_{n z^O_n}, has_object) per scene: the object word, and False where z^O = z^R (none)."""
+    w = jnp.take_along_axis(data.words, z_o[:, None], axis=1)[:, 0]
+    return w, z_o != z
+
+
+def draw_object_parameters(key, data: DataO, sites: dict, hyper: Hyper) -> dict:
+    """phi^O (eq. 22), nu^O (eq. 19) and, when learned, omega (eq. 17): conjugate Dirichlet draws."""
+    po = hyper.cfg.priors.objects
+    k = po.categories
+    c_o, pi = sites["C_O"], sites["pi"]
+    w_o, has = object_words(data, sites["z"], sites["z_O"])
+    k1, k2, k3 = jax.random.split(key, 3)
+    counts = jnp.zeros((k, hyper.vocab_size), jnp.float32).at[c_o, w_o].add(has.astype(jnp.float32))
+    out = dict(sites, phi_O=_dirichlet(k1, po.beta_O + counts).astype(jnp.float32),
+               nu_O=_dirichlet(k2, po.alpha_O + jnp.zeros(k, jnp.float32).at[c_o].add(1.0)).astype(jnp.float32))
+    if "omega" in sites:
+        ref_cat = jnp.take_along_axis(data.category, pi[:, None], axis=1)[:, 0]
+        conc = float(po.omega) + jnp.zeros((k, k), jnp.float32).at[c_o, ref_cat].add(1.0)
+        out["omega"] = _dirichlet(k3, conc).astype(jnp.float32)
+    return out
+
+
+class _Tables(NamedTuple):
+    ref: jax.Array      # [N, J, S]   log p(x_n, pi_n = j | C^R_n = s)
+    obj: jax.Array      # [N, J, K]   log nu^O_k + log omega_k(O_nj)
+    words: jax.Array    # [N, T, T, S, K]
+
+
+def _tables(data: DataO, sites: dict, hyper: Hyper) -> _Tables:
+    ref = log_reference_table(as_data(data), sites["mu"], sites["lam"], sites["nu"], sites["kappa"], hyper.e)
+    obj = log_object_table(data, omega_matrix(sites, hyper)) + jnp.log(jnp.maximum(sites["nu_O"], TINY))
+    return _Tables(ref, obj, log_word_pair_table(data, sites["phi"], sites["phi_O"], sites["psi"]))
+
+
+def _concept_marginal(t: _Tables):
+    """log p(x_n, O_n, w_n | C^R_n = s) with pi, C^O, z^R, z^O summed out -> [N, S]."""
+    words = logsumexp(t.words, axis=(1, 2))                                   # [N, S, K]
+    ref_obj = logsumexp(t.ref[..., None] + t.obj[:, :, None, :], axis=1)    # [N, S, K]
+    return logsumexp(ref_obj + words, axis=-1)
+
+
+def draw_reference_and_category(key, t: _Tables, c):
+    """(pi_n, C^O_n) | C^R_n jointly, the word positions summed out."""
+    n = c.shape[0]
+    ref = jnp.take_along_axis(t.ref, c[:, None, None], axis=2)[..., 0]          # [N, J]
+    words = logsumexp(t.words, axis=(1, 2))                                     # [N, S, K]
+    words_c = jnp.take_along_axis(words, c[:, None, None], axis=1)[:, 0]       # [N, K]
+    logits = (ref[:, :, None] + t.obj + words_c[:, None, :]).reshape(n, -1)     # [N, J * K]
+    flat = inverse_cdf_categorical(jax.random.uniform(key, (n,)), logits)
+    k = t.obj.shape[2]
+    return (flat // k).astype(jnp.int32), (flat % k).astype(jnp.int32)
+
+
+def draw_word_positions(key, t: _Tables, c, c_o):
+    """(z^R_n, z^O_n) | C^R_n, C^O_n jointly (eq. 23)."""
+    n, tt = t.words.shape[:2]
+    table = t.words[jnp.arange(n), :, :, c, c_o].reshape(n, -1)               # [N, T * T]
+    flat = inverse_cdf_categorical(jax.random.uniform(key, (n,)), table)
+    return (flat // tt).astype(jnp.int32), (flat % tt).astype(jnp.int32)
+
+
+def draw_scene_latents(key, data: DataO, sites: dict, hyper: Hyper) -> dict:
+    """Steps 3-5 of the sweep: C^R by CRP Gibbs with every other per-scene latent summed out, then
+    (pi, C^O) | C^R and (z^R, z^O) | C^R, C^O (module docstring)."""
+    k1, k2, k3 = jax.random.split(key, 3)
+    t = _tables(data, sites, hyper)
+    c = crp_gibbs(k1, sites["C"], _concept_marginal(t), hyper.partition_prior(data.words.shape[0]))
+    pi, c_o = draw_reference_and_category(k2, t, c)
+    z, z_o = draw_word_positions(k3, t, c, c_o)
+    return dict(sites, C=c, pi=pi, C_O=c_o, z=z, z_O=z_o)
+
+
+def update_discrete_o(key, data: DataO, sites: dict, hyper: Hyper) -> dict:
+    """Steps 2-5 of the sweep (module docstring): nu by the collapsed MH move given C^O, then
+    :func:`draw_scene_latents`."""
+    k0, k1 = jax.random.split(key)
+    omega = omega_matrix(sites, hyper)
+    extra = jnp.take_along_axis(log_object_table(data, omega), sites["C_O"][:, None, None], axis=2)[..., 0]
+    sites = nu_collapsed_mh(k0, as_data(data), sites, hyper, extra=extra)
+    return draw_scene_latents(k1, data, sites, hyper)

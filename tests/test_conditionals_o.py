@@ -1,0 +1,129 @@
+"""ReSCAM+O's blocked draw of the per-scene latents (conditionals_o.draw_scene_latents) against
+enumeration of the exact conditional p(C, pi, C^O, z^R, z^O | parameters, data).
+
+Two scenes, two candidates, two object categories, three concept slots: scene 0 has three words
+(six ordered (z^R, z^O) pairs), scene 1 one word (z^O = z^R, no object word), so the joint has
+3^2 x 2^2 x 2^2 x 6 = 864 states. The target is the model itself (numpyro log_density of
+rescam_o_model over every state), not a re-derivation of the conditionals. 20,000 independent
+chains run 12 steps each from one fixed start; their last states are compared with the target by
+total variation. The tolerance is the 99.9th percentile of the TV of 20,000 exact iid draws (200
+replicates), times 1.25 for what 12 steps may leave of the start; a conditional that drops a term
+(omega, nu^O, or the object word) moves the TV far past it, which the last test checks."""
+
+import itertools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from numpyro.infer.util import log_density
+
+from rescam.config import load_config
+from rescam.inference.conditionals_o import DataO, draw_scene_latents
+from rescam.models.rescam import Hyper
+from rescam.models.rescam_o import rescam_o_model
+
+N, J, T, K, S, V = 2, 2, 3, 2, 3, 4
+CHAINS, STEPS = 20_000, 12
+
+
+def _problem(omega):
+    cfg = load_config(overrides={"model": {"s_max": S}, "priors": {"objects": {"categories": K, "omega": omega}}})
+    hyper = Hyper(cfg, V)
+    rng = np.random.default_rng(5)
+    data = DataO(distance=jnp.array([[1.0, 2.5], [0.9, 1.3]], jnp.float32),
+                 angle=jnp.array([[0.2, 2.0], [3.0, 4.5]], jnp.float32),
+                 cand_mask=jnp.ones((N, J), bool),
+                 words=jnp.array([[0, 2, 1], [3, 0, 0]], jnp.int32),
+                 word_mask=jnp.array([[True, True, True], [True, False, False]]),
+                 category=jnp.array([[0, 1], [1, 1]], jnp.int32))
+    dirichlet = lambda shape: jnp.asarray(rng.dirichlet(np.ones(shape[-1]), shape[:-1]), jnp.float32)  # noqa: E731
+    params = {"mu": jnp.float32(1.1), "lam": jnp.float32(4.0), "nu": jnp.array([0.0, 2.0, -2.3], jnp.float32),
+              "kappa": jnp.array([3.0, 5.0, 2.0], jnp.float32), "phi": dirichlet((S, V)), "psi": dirichlet((V,)),
+              "phi_O": dirichlet((K, V)), "nu_O": jnp.array([0.3, 0.7], jnp.float32)}
+    if omega != "one_hot":
+        params["omega"] = jnp.array([[0.8, 0.2], [0.35, 0.65]], jnp.float32)
+    return data, params, hyper
+
+
+def _states():
+    pairs0 = [(i, j) for i in range(T) for j in range(T) if i != j]
+    for c in itertools.product(range(S), repeat=N):
+        for pi in itertools.product(range(J), repeat=N):
+            for co in itertools.product(range(K), repeat=N):
+                for zz in pairs0:
+                    yield c, pi, co, (zz[0], 0), (zz[1], 0)
+
+
+def _exact(data, params, hyper):
+    kw = dict(x=jnp.stack([data.distance, data.angle], -1), w=data.words, cand_mask=data.cand_mask,
+              word_mask=data.word_mask, category=data.category, hyper=hyper)
+    states = list(_states())
+    arr = [jnp.array([s[i] for s in states], jnp.int32) for i in range(5)]
+
+    def lp(c, pi, co, z, zo):
+        sites = dict(params, C=c, pi=pi, C_O=co, z=z, z_O=zo)
+        return log_density(rescam_o_model, (), kw, sites)[0]
+
+    logp = jax.vmap(lp)(*arr)
+    p = np.exp(np.asarray(logp, np.float64) - np.max(np.asarray(logp)))
+    return states, p / p.sum()
+
+
+def _index(states):
+    return {s: i for i, s in enumerate(states)}
+
+
+def _chain_states(data, params, hyper):
+    start = dict(params, C=jnp.zeros(N, jnp.int32), pi=jnp.zeros(N, jnp.int32), C_O=jnp.array([0, 1], jnp.int32),
+                 z=jnp.zeros(N, jnp.int32), z_O=jnp.array([1, 0], jnp.int32))
+
+    def chain(key):
+        def step(sites, k):
+            return draw_scene_latents(k, data, sites, hyper), None
+        out, _ = jax.lax.scan(step, start, jax.random.split(key, STEPS))
+        return out["C"], out["pi"], out["C_O"], out["z"], out["z_O"]
+
+    return [np.asarray(a) for a in jax.jit(jax.vmap(chain))(jax.random.split(jax.random.PRNGKey(0), CHAINS))]
+
+
+def _tv(counts, p):
+    return 0.5 * np.abs(counts / counts.sum() - p).sum()
+
+
+def _counts(draws, index):
+    c, pi, co, z, zo = draws
+    counts = np.zeros(len(index))
+    for row in zip(map(tuple, c), map(tuple, pi), map(tuple, co), map(tuple, z), map(tuple, zo)):
+        counts[index[row]] += 1
+    return counts
+
+
+def _tolerance(p, rng):
+    tvs = [_tv(rng.multinomial(CHAINS, p).astype(float), p) for _ in range(200)]
+    return 1.25 * float(np.quantile(tvs, 0.999))
+
+
+@pytest.fixture(scope="module", params=["one_hot", 1.0])
+def fitted(request):
+    data, params, hyper = _problem(request.param)
+    states, p = _exact(data, params, hyper)
+    counts = _counts(_chain_states(data, params, hyper), _index(states))
+    return data, params, hyper, states, p, counts
+
+
+def test_blocked_draw_matches_enumeration(fitted):
+    _, _, _, _, p, counts = fitted
+    tol = _tolerance(p, np.random.default_rng(1))
+    assert _tv(counts, p) < tol, (_tv(counts, p), tol)
+    assert np.all(counts[p == 0] == 0)       # never a state of zero density (one-hot omega)
+
+
+def test_enumeration_test_has_power(fitted):
+    """The same draws against targets with one term changed: nu^O flipped, or the object word's
+    distribution swapped between the categories. Each must fail the tolerance above."""
+    data, params, hyper, states, p, counts = fitted
+    tol = _tolerance(p, np.random.default_rng(1))
+    for change in ({"nu_O": params["nu_O"][::-1]}, {"phi_O": params["phi_O"][::-1]}):
+        _, q = _exact(data, dict(params, **change), hyper)
+        assert _tv(counts, q) > tol, change
