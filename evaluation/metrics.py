@@ -159,14 +159,40 @@ def true_concepts_from_truth(angle, distance, cand_mask, true_concept, true_refe
     return out
 
 
+def object_word_metrics(estimate: PointEstimate, true_object_words: dict[int, str]) -> dict:
+    """Table 12: per recognised category o with a true object word, the word of eq. (25) and its
+    phoneme accuracy. Returns ``object_words`` {true word: learned}, ``object_par_by_word`` and
+    ``object_par`` (their mean)."""
+    if estimate.object_table is None:
+        raise ValueError("object words: the estimate has none (learn with ReSCAM+O)")
+    learned = estimate.object_words
+    words = {true: learned[o] for o, true in sorted(true_object_words.items())}
+    by_word = {true: float(phoneme_accuracy(w, true)) for true, w in words.items()}
+    return {"object_words": words, "object_par_by_word": by_word,
+            "object_par": float(np.mean(list(by_word.values())))}
+
+
+def true_object_words(category, true_reference, true_object_word) -> dict[int, str]:
+    """{recognised category: true object word} from the scenes' truth (the reference object's
+    category and the object word spoken about it), for scenes that have both."""
+    out: dict[int, str] = {}
+    for n, word in enumerate(true_object_word or ()):
+        j = int(true_reference[n]) if true_reference is not None else -1
+        if word is not None and j >= 0:
+            out.setdefault(int(category[n, j]), word)
+    return out
+
+
 def metrics_dict(estimate: PointEstimate, true_concept=None, true_reference=None,
                  true_concepts=None, n_test: int = 25, seed: int = 0,
-                 distance_mean: float = 1.0, distance_sd: float = 0.2) -> dict:
+                 distance_mean: float = 1.0, distance_sd: float = 0.2, true_object_words=None) -> dict:
     """All metrics as a JSON-able dict.
 
     Always: ``n_concepts``, ``location_words`` (learned word per concept).  With truth:
     ``ari`` (needs ``true_concept``), ``reference_accuracy`` (``true_reference``), ``par`` and
-    ``par_by_word`` (``true_concepts``).  Keys whose truth is not given are absent, not None.
+    ``par_by_word`` (``true_concepts``); for a ReSCAM+O estimate with ``true_object_words``
+    ({category: word}), ``object_words``, ``object_par_by_word`` and ``object_par`` (Table 12).
+    Keys whose truth is not given are absent, not None.
     """
     out: dict = {"n_concepts": n_concepts(estimate),
                  "location_words": list(estimate.location_words)}
@@ -181,4 +207,8 @@ def metrics_dict(estimate: PointEstimate, true_concept=None, true_reference=None
         oracle = oracle_estimate(true_concepts, distance_mean, distance_sd)
         out["par_oracle"] = par_location_words(oracle, true_concepts, distance_mean, distance_sd,
                                                n_test, seed)["par"]
+    if estimate.object_table is not None:
+        out["learned_object_words"] = list(estimate.object_words)
+        if true_object_words:
+            out.update(object_word_metrics(estimate, true_object_words))
     return out

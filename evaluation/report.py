@@ -266,12 +266,13 @@ def timing_table(df: pd.DataFrame) -> pd.DataFrame:
 def pick_trial(df: pd.DataFrame, spec: str | None = None) -> pd.Series:
     """The row of ``spec`` = ``METHOD:J:TRIAL`` (method by name, e.g. ``rescam:3:0``).
 
-    Without ``spec``: the ReSCAM row at the smallest J with the lowest trial index, or, without
-    ReSCAM rows, the same for the first method present in Table 9 order.  A malformed or absent
+    Without ``spec``: the ReSCAM+O row (else the ReSCAM row) at the smallest J with the lowest
+    trial index, or, without either, the same for the first method present in Table 9 order.  A malformed or absent
     ``spec`` raises ValueError.
     """
     if spec is None:
-        method = "rescam" if "rescam" in set(df["method"]) else _methods(df)[0]
+        present = set(df["method"])
+        method = next((m for m in ("rescam+o", "rescam") if m in present), None) or _methods(df)[0]
         return df[df["method"] == method].sort_values(["n_candidates", "trial"]).iloc[0]
     parts = spec.split(":")
     if len(parts) != 3 or not parts[1].strip().isdigit() or not parts[2].strip().isdigit():
@@ -546,6 +547,21 @@ def _timing_md(df: pd.DataFrame) -> str:
     return _md(table) + f"\nTotal compute: {timing['total_seconds'].sum():.1f} s.\n"
 
 
+def _experiment2_sections(df: pd.DataFrame, out: Path) -> list[str]:
+    """Section 6.2 (ReSCAM vs ReSCAM+O), when the rows have ReSCAM+O trials."""
+    from rescam.evaluation import experiment2 as e2
+
+    if not e2.has_objects(df):
+        return []
+    tests = e2.t_tests(df)
+    tests.to_csv(out / "ttests.csv", index=False)
+    shown = tests.assign(metric=tests["metric"].map(METRICS)).rename(columns={"n_candidates": "J"})
+    return ["## Experiment II: Student's t-tests, ReSCAM+O vs ReSCAM per J (also ttests.csv)\n", _md(shown),
+            "Claims of Sec. 6.2, in mean (p from the t-tests):\n", _md(e2.claims(tests, df)),
+            "## Table 12: object words of ReSCAM+O (eq. 25) over trials\n", _md(e2.object_word_table(df)),
+            "Trials with every location word exact and mean object-word PAR >= 0.85:\n", _md(e2.object_success(df))]
+
+
 def write_report(directory, out=None, trial: str | None = None) -> Path:
     """Write the report of results directory ``directory`` to ``out`` (default ``directory/report``).
 
@@ -587,6 +603,7 @@ def write_report(directory, out=None, trial: str | None = None) -> Path:
         _md(fractions.rename(columns={"n_candidates": "J"})),
         "Per true word over trials: most common best-matching learned word (fraction of trials with "
         "the exact word, mean PAR of the word).\n", _words_md(df),
+        *_experiment2_sections(df, out),
         "## Compute time\n", _timing_md(df),
     ]
     path = out / "report.md"

@@ -36,6 +36,15 @@ class PointEstimate:
     phi: np.ndarray
     psi: np.ndarray
     vocab: tuple[str, ...]
+    object_table: np.ndarray | None = None      # ReSCAM+O: [K, V] p(w | O = o) of eq. (25)
+    object_category: np.ndarray | None = None   # ReSCAM+O: [N] posterior mode of C^O_n
+
+    @property
+    def object_words(self) -> tuple[str, ...] | None:
+        """ReSCAM+O: per recognised category o, the object word argmax_w p(w | O = o) (eq. 25)."""
+        if self.object_table is None:
+            return None
+        return tuple(self.vocab[int(i)] for i in np.argmax(self.object_table, axis=1))
 
     @property
     def n_concepts(self) -> int:
@@ -248,6 +257,11 @@ def point_estimate(samples: dict[str, np.ndarray], vocab, partition: str = "vi")
     vocab = tuple(vocab)
     if s["phi"].shape[-1] != len(vocab):
         raise ValueError(f"phi has {s['phi'].shape[-1]} words but vocab has {len(vocab)}")
+    objects = {}
+    if "C_O" in samples:
+        objects = dict(object_table=object_word_table(samples),
+                       object_category=_row_mode(np.asarray(samples["C_O"], np.int64).T,
+                                                 np.asarray(samples["nu_O"]).shape[-1]))
     return PointEstimate(
         partition=partition,
         reference=_row_mode(pi.T, J),
@@ -259,7 +273,33 @@ def point_estimate(samples: dict[str, np.ndarray], vocab, partition: str = "vi")
         phi=np.mean(s["phi"][rows, lab], axis=0),
         psi=np.mean(s["psi"], axis=0),
         vocab=vocab,
+        **objects,
     )
+
+
+def object_word_table(samples: dict[str, np.ndarray]) -> np.ndarray:
+    """p(w | O = o) of eq. (25) for every recognised category o, averaged over the draws -> [K, V].
+
+    Per draw: p(w | o) ∝ sum_k phi^O_k[w] nu^O_k omega_k[o]; a sum over the categories k, so the
+    average is untouched by label switching of k (with the one-hot omega of section 6.1 there is
+    none: k is the recognised category). ``omega`` absent from the samples means one-hot."""
+    phi_o, nu_o = np.asarray(samples["phi_O"], np.float64), np.asarray(samples["nu_O"], np.float64)
+    k = nu_o.shape[-1]
+    omega = np.asarray(samples["omega"], np.float64) if "omega" in samples else np.broadcast_to(np.eye(k), (len(nu_o), k, k))
+    weight = nu_o[:, :, None] * omega                              # [D, k, o]
+    weight = weight / np.maximum(weight.sum(axis=1, keepdims=True), 1e-300)
+    return np.einsum("dko,dkv->ov", weight, phi_o) / len(nu_o)
+
+
+def describe_object(estimate: PointEstimate, recognised) -> list[str]:
+    """Eq. (25): the object word for each recognised category in ``recognised``."""
+    if estimate.object_table is None:
+        raise ValueError("describe_object: the estimate has no object words (learn with ReSCAM+O)")
+    o = np.atleast_1d(np.asarray(recognised, np.int64))
+    k = estimate.object_table.shape[0]
+    if np.any((o < 0) | (o >= k)):
+        raise ValueError(f"recognised: categories must be in 0..{k - 1}, got {o.tolist()}")
+    return [estimate.vocab[int(i)] for i in np.argmax(estimate.object_table[o], axis=1)]
 
 
 # ---------------------------------------------------------------------------------------------

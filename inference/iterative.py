@@ -15,7 +15,9 @@ The loop of :func:`run_algorithm1` reads like the paper's pseudo-code::
 Table 9's methods differ only in two switches: ``mutual_information`` (K lists and a selection,
 or one list) and ``class_lm`` (the location words of the selected list share one class of a class
 3-gram, or every word is its own class: a word 3-gram).  TRUEWORDS skips the loop and learns from
-the transcripts.  G, K, the n-gram length, burn-in and iterations come from the config
+the transcripts.  ReSCAM+O (section 4.3) is ReSCAM with a third switch, ``objects``: concept
+learning with the ReSCAM+O model, selection by I^O + I^R, and the object words of the selected
+list in a class of their own.  G, K, the n-gram length, burn-in and iterations come from the config
 (``[iterative]``, ``segmentation.lists``, ``recognition.lm_order``, ``inference``).
 """
 
@@ -39,12 +41,13 @@ from rescam.scenes.schema import SceneSet
 
 from .estimate import point_estimate
 from .fit import Fit, draws, fit
-from .mutual_information import location_word_ids, mutual_information
+from .mutual_information import location_word_ids, mutual_information, object_mutual_information
 
 __all__ = ["Method", "METHODS", "get_method", "Iteration", "Algorithm1Result", "run_algorithm1",
            "LOCATION_CLASS", "PHASES"]
 
 LOCATION_CLASS = "<LOC>"          # the class of the location words (Sec. 3.3.4)
+OBJECT_CLASS = "<OBJ>"            # ReSCAM+O: the class of the object words (Sec. 4.3)
 PHASES = ("recognition", "segmentation", "concept_learning", "mi_lm")
 
 
@@ -57,6 +60,11 @@ class Method:
     mutual_information: bool      # K lists, select by eq. (16); else one list
     class_lm: bool                # class 3-gram; else word 3-gram
     given_words: bool = False     # TRUEWORDS: the transcripts are the word sequences
+    objects: bool = False         # ReSCAM+O (Sec. 4): object words and categories too
+
+    @property
+    def model(self) -> str:
+        return "rescam+o" if self.objects else "rescam"
 
 
 METHODS: dict[str, Method] = {m.name: m for m in (
@@ -65,6 +73,7 @@ METHODS: dict[str, Method] = {m.name: m for m in (
     Method("clm", "CLM", mutual_information=False, class_lm=True),
     Method("rescam", "CLM+MI (ReSCAM)", mutual_information=True, class_lm=True),
     Method("truewords", "TRUEWORDS", mutual_information=False, class_lm=False, given_words=True),
+    Method("rescam+o", "ReSCAM+O", mutual_information=True, class_lm=True, objects=True),
 )}
 
 
@@ -85,6 +94,7 @@ class Iteration:
     selected: int                          # the list the LM was rebuilt from
     lexicon: list[str]                     # word types of the selected list
     location_words: list[str]              # per scene, w_{n z_n} of the selected list (posterior mode)
+    object_words: list[str] | None         # ReSCAM+O: per scene, w_{n z^O_n} (posterior mode)
     concept_words: list[str]               # per concept, argmax_w phi_s (point estimate)
     concept_angles_deg: list[float]        # per concept, nu_s
     n_concepts: int
@@ -201,43 +211,51 @@ def _with_chains(cfg: RescamConfig, chains: int) -> RescamConfig:
     return cfg.model_copy(update={"inference": cfg.inference.model_copy(update={"num_chains": chains})})
 
 
-def learn_concepts(arrays, cfg: RescamConfig, ids, mask, vocabs, seed: int) -> Fit:
+def learn_concepts(arrays, cfg: RescamConfig, ids, mask, vocabs, seed: int, model: str = "rescam") -> Fit:
     """Step (ii): the core kernel on all lists at once (vmapped over lists and chains), through the
     jitted driver (the same draws as ``numpyro.infer.MCMC``, without its per-call lowering)."""
     return fit(arrays, _with_chains(cfg, cfg.iterative.chains), words=ids, word_mask=mask, vocab_size=len(vocabs[0]),
-               seed=seed, driver="scan")
+               seed=seed, driver="scan", model=model)
 
 
 # --------------------------------------------------------------------------------- (iii)
 def list_scores(result: Fit, ids: np.ndarray) -> list[float]:
-    """I^R (eq. 16) of every list, from its own posterior draws."""
+    """I^R (eq. 16) of every list, from its own posterior draws; with ReSCAM+O I^O + I^R (Sec. 4.3)."""
     scores = []
     for k in range(ids.shape[0]):
         s, _ = draws(result, k)
-        scores.append(mutual_information(s["C"], s["z"], s["phi"], ids[k]))
+        score = mutual_information(s["C"], s["z"], s["phi"], ids[k])
+        if "C_O" in s:
+            score += object_mutual_information(s["C_O"], s["z_O"], s["z"], s["phi_O"], ids[k])
+        scores.append(score)
     return scores
 
 
-def scene_location_words(result: Fit, k: int, ids: np.ndarray, vocab) -> list[str]:
-    """Per scene, the most frequent location word w_{n z_n} over the draws of list k."""
+def scene_location_words(result: Fit, k: int, ids: np.ndarray, vocab, site: str = "z") -> list[str]:
+    """Per scene, the most frequent location word w_{n z_n} over the draws of list k (``site``
+    ``"z_O"``: the object word w_{n z^O_n})."""
     s, _ = draws(result, k)
-    w = location_word_ids(ids[k], s["z"])                 # [D, N]
+    w = location_word_ids(ids[k], s[site])                # [D, N]
     return [vocab[Counter(w[:, n].tolist()).most_common(1)[0][0]] for n in range(w.shape[1])]
 
 
 # --------------------------------------------------------------------------------- (iv)
-def update_lm(sentences, location_words, cfg: RescamConfig, method: Method):
+def update_lm(sentences, location_words, cfg: RescamConfig, method: Method, object_words=None):
     """Sec. 3.3.4: an n-gram over the selected list; with ``class_lm`` the location words form
-    one class and every other word its own.  Every syllable stays in the vocabulary, so the next
-    recognition can still spell words the lists have not found."""
+    one class and every other word its own; ReSCAM+O puts the object words in a class of their
+    own too (Sec. 4.3; a word that is both stays a location word).  Every syllable stays in the
+    vocabulary, so the next recognition can still spell words the lists have not found."""
     lexicon_words = sorted({w for u in sentences for w in u})
     vocab = sorted(set(build_lexicon(lexicon_words)))
-    classes = {w: LOCATION_CLASS for w in set(location_words)} if method.class_lm else None
+    classes = None
+    if method.class_lm:
+        classes = {w: OBJECT_CLASS for w in set(object_words or ())}
+        classes.update({w: LOCATION_CLASS for w in set(location_words)})
     return lm_from_config(cfg.recognition, sentences, vocab=vocab, word_to_class=classes), lexicon_words
 
 
 # --------------------------------------------------------------------------------- the loop
-def _iteration_record(g, result, scores, k, vocab, lists, loc_words, arrays, cfg, seconds):
+def _iteration_record(g, result, scores, k, vocab, lists, loc_words, obj_words, arrays, cfg, seconds):
     from rescam.evaluation.metrics import adjusted_rand
 
     s, _ = draws(result, k)
@@ -246,7 +264,7 @@ def _iteration_record(g, result, scores, k, vocab, lists, loc_words, arrays, cfg
            if np.any(arrays.true_concept >= 0) else None)
     return Iteration(
         iteration=g, mutual_information=[float(x) for x in scores], selected=k,
-        lexicon=sorted(lists.lexicon(k)), location_words=loc_words,
+        lexicon=sorted(lists.lexicon(k)), location_words=loc_words, object_words=obj_words,
         concept_words=list(est.location_words),
         concept_angles_deg=[float(np.degrees(a) % 360) for a in est.nu],
         n_concepts=est.n_concepts, ari=None if ari is None else float(ari),
@@ -289,13 +307,14 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
             lists = seg.lists()
         with timer("concept_learning"):  # (ii)
             ids, mask, vocabs = padded_arrays(lists.words, cfg)
-            result = learn_concepts(arrays, cfg, ids, mask, vocabs, seed=seed + g)
+            result = learn_concepts(arrays, cfg, ids, mask, vocabs, seed=seed + g, model=method.model)
         with timer("mi_lm"):             # (iii) + (iv)
             scores = list_scores(result, ids)
             k = int(np.argmax(scores))
             loc_words = scene_location_words(result, k, ids, vocabs[k])
-            lm, lexicon_words = update_lm(lists.words[k], loc_words, cfg, method)
-            record = _iteration_record(g, result, scores, k, vocabs[k], lists, loc_words, arrays, cfg,
+            obj_words = scene_location_words(result, k, ids, vocabs[k], "z_O") if method.objects else None
+            lm, lexicon_words = update_lm(lists.words[k], loc_words, cfg, method, obj_words)
+            record = _iteration_record(g, result, scores, k, vocabs[k], lists, loc_words, obj_words, arrays, cfg,
                                        timer.take())
         history.append(record)
         if on_iteration is not None:
@@ -312,7 +331,7 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
         ids, mask, vocabs = padded_arrays([final_words], cfg)
         final_arrays = dataclasses.replace(arrays, words=ids[0], word_mask=mask[0], vocab=vocabs[0])
         final = learn_arrays(final_arrays, _with_chains(cfg, cfg.iterative.final_chains), true_concepts(scene_set, arrays), seed=seed,
-                             method=method.name, driver="scan")
+                             method=method.name, driver="scan", model=method.model)
     return Algorithm1Result(method, history, final, final_words, dict(timer.total))
 
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["mutual_information", "mutual_information_draws", "location_word_ids"]
+__all__ = ["mutual_information", "mutual_information_draws", "object_mutual_information", "location_word_ids"]
 
 
 def location_word_ids(words: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -25,19 +25,22 @@ def location_word_ids(words: np.ndarray, z: np.ndarray) -> np.ndarray:
 
 
 def mutual_information_draws(C: np.ndarray, z: np.ndarray, phi: np.ndarray, words: np.ndarray,
-                             num_concepts: int | None = None) -> np.ndarray:
+                             num_concepts: int | None = None, mask: np.ndarray | None = None) -> np.ndarray:
     """Eq. (16) for each draw: ``C``, ``z`` [D, N], ``phi`` [D, S, V], ``words`` [N, T] -> [D].
 
-    Concepts with no scene have N_s = 0 and drop out of both sums, as in the paper.
+    Concepts with no scene have N_s = 0 and drop out of both sums, as in the paper. ``mask``
+    [D, N] (optional) leaves scenes out of both N_s and the sum over n: I^O of section 4.3 (the
+    same formula over C^O, z^O, phi^O) skips the scenes without an object word.
     """
     C, z, phi = np.asarray(C), np.asarray(z), np.asarray(phi, np.float64)
     D, N = C.shape
     S = phi.shape[1] if num_concepts is None else num_concepts
+    keep = np.ones((D, N)) if mask is None else np.asarray(mask, np.float64)
     share = np.zeros((D, S))
-    np.add.at(share, (np.repeat(np.arange(D), N), C.ravel()), 1.0 / N)       # N_s [D, S]
+    np.add.at(share, (np.repeat(np.arange(D), N), C.ravel()), (keep / N).ravel())   # N_s [D, S]
     w = location_word_ids(np.asarray(words), z)                              # [D, N]
     p = np.take_along_axis(phi, w[:, None, :], axis=2)                        # phi_{s,n} [D, S, N]
-    joint = p * share[:, :, None]
+    joint = p * share[:, :, None] * keep[:, None, :]
     marginal = joint.sum(axis=1, keepdims=True)                              # sum_s' phi_{s'n} N_s'
     with np.errstate(divide="ignore", invalid="ignore"):
         terms = np.where(joint > 0, joint * np.log(p / marginal), 0.0)
@@ -47,3 +50,10 @@ def mutual_information_draws(C: np.ndarray, z: np.ndarray, phi: np.ndarray, word
 def mutual_information(C, z, phi, words) -> float:
     """Posterior mean of eq. (16) over the draws of one word list (see module docstring)."""
     return float(np.mean(mutual_information_draws(C, z, phi, words)))
+
+
+def object_mutual_information(C_O, z_O, z, phi_O, words) -> float:
+    """I^O of section 4.3: eq. (16) between the object categories C^O and the object words
+    w_{n z^O_n}, posterior mean over the draws; scenes without an object word (z^O = z^R, a
+    one-word utterance) are left out."""
+    return float(np.mean(mutual_information_draws(C_O, z_O, phi_O, words, mask=np.asarray(z_O) != np.asarray(z))))

@@ -46,7 +46,8 @@ def simulate(
 def learn(
     data: Path = typer.Option(..., help="Scene file (rescam-scenes/1 JSON)."),
     method: str = typer.Option("truewords", help="Method of Table 9: baseline, mi, clm, rescam (Algorithm 1) "
-                                                 "or truewords (the transcripts are the words)."),
+                                                 "or truewords (the transcripts are the words); or rescam+o "
+                                                 "(Algorithm 1 with object words, section 4)."),
     out: Path = typer.Option(..., help="Run directory to write (metrics.json, posterior.nc, ...)."),
     config: Optional[Path] = typer.Option(None, help="TOML config (default: the paper's settings)."),
     seed: Optional[int] = typer.Option(None, help="Random seed (default: inference.seed of the config)."),

@@ -25,13 +25,13 @@ import numpy as np
 
 from rescam.config import RescamConfig, config_to_toml
 from rescam.evaluation.figures import plot_distributions
-from rescam.evaluation.metrics import TrueConcept, metrics_dict, true_concepts_from_truth
+from rescam.evaluation.metrics import TrueConcept, metrics_dict, true_concepts_from_truth, true_object_words
 from rescam.inference.estimate import PointEstimate, point_estimate
 from rescam.inference.fit import Fit, convergence, draws, fit, to_inference_data
 from rescam.scenes.arrays import SceneArrays
 from rescam.scenes.schema import SceneSet
 
-METHODS = ("baseline", "mi", "clm", "rescam", "truewords")   # Table 9, rescam.inference.iterative
+METHODS = ("baseline", "mi", "clm", "rescam", "truewords", "rescam+o")   # Table 9 + Sec. 4, inference.iterative
 
 
 @dataclass(frozen=True)
@@ -66,19 +66,24 @@ def true_concepts(scene_set: SceneSet, arrays: SceneArrays) -> list[TrueConcept]
 
 
 def learn_arrays(arrays: SceneArrays, cfg: RescamConfig, truth: list[TrueConcept] | None,
-                 seed: int | None = None, method: str = "truewords", driver: str = "mcmc") -> LearnResult:
+                 seed: int | None = None, method: str = "truewords", driver: str = "mcmc",
+                 model: str = "rescam") -> LearnResult:
     """Fit, point-estimate (VI or Dahl partition, aligned labels), score and diagnose one word list
-    (``driver``: see :func:`rescam.inference.fit.fit`)."""
-    result = fit(arrays, cfg, seed=seed, driver=driver)
+    (``driver``, ``model``: see :func:`rescam.inference.fit.fit`; ReSCAM+O adds the object words of
+    eq. 25 and, with truth, their PAR: Table 12)."""
+    result = fit(arrays, cfg, seed=seed, driver=driver, model=model)
     samples, _ = draws(result)
     estimate = point_estimate(samples, arrays.vocab, cfg.estimate.partition)
     has_truth = bool(np.any(arrays.true_concept >= 0))
+    has_ref = bool(np.any(arrays.true_reference >= 0))
     metrics = metrics_dict(
         estimate,
         true_concept=arrays.true_concept if has_truth else None,
-        true_reference=arrays.true_reference if np.any(arrays.true_reference >= 0) else None,
+        true_reference=arrays.true_reference if has_ref else None,
         true_concepts=truth,
         seed=cfg.inference.seed,
+        true_object_words=true_object_words(arrays.category, arrays.true_reference if has_ref else None,
+                                            arrays.true_object_word),
     )
     idata = to_inference_data(result, vocab=arrays.vocab)
     diag = convergence(idata)
