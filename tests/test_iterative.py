@@ -9,11 +9,11 @@ from typer.testing import CliRunner
 
 from rescam.cli import app
 from rescam.config import load_config
-from rescam.inference.iterative import (LOCATION_CLASS, METHODS, get_method, padded_arrays, run_algorithm1,
-                                        update_lm)
+from rescam.inference.iterative import (LOCATION_CLASS, METHODS, OBJECT_CLASS, get_method, padded_arrays,
+                                        run_algorithm1, update_lm)
 from rescam.lexicon.ngram import ClassNGramLM, KneserNeyLM
 from rescam.scenes import save_scenes
-from rescam.scenes.simulate import simulate_experiment1
+from rescam.scenes.simulate import TABLE11_OBJECT_WORDS, simulate_experiment1, simulate_experiment2
 
 # small enough to run in seconds once compiled; not a test of learning quality
 SMALL = {"iterative": {"iterations": 2, "final_chains": 2},
@@ -37,9 +37,10 @@ def rescam_run(scenes, cfg):
 
 
 def test_methods_are_the_switches_of_table9():
-    rows = {name: (m.mutual_information, m.class_lm, m.given_words) for name, m in METHODS.items()}
-    assert rows == {"baseline": (False, False, False), "mi": (True, False, False), "clm": (False, True, False),
-                    "rescam": (True, True, False), "truewords": (False, False, True)}
+    rows = {name: (m.mutual_information, m.class_lm, m.given_words, m.objects) for name, m in METHODS.items()}
+    assert rows == {"baseline": (False, False, False, False), "mi": (True, False, False, False),
+                    "clm": (False, True, False, False), "rescam": (True, True, False, False),
+                    "truewords": (False, False, True, False), "rescam+o": (True, True, False, True)}
     with pytest.raises(ValueError, match="method: unknown method 'nope'"):
         get_method("nope")
 
@@ -124,3 +125,25 @@ def test_cli_learn_writes_iterations(tmp_path, scenes):
     assert len((tmp_path / "run" / "final_words.txt").read_text().splitlines()) == len(scenes.scenes)
     bad = CliRunner().invoke(app, ["learn", "--data", str(data), "--method", "xyz", "--out", str(tmp_path / "r2")])
     assert bad.exit_code == 2 and "unknown method 'xyz'" in bad.output
+
+
+def test_update_lm_gives_object_words_their_own_class():
+    cfg = load_config()
+    sentences = [["kokowa", "terebi", "no", "migi", "dane"], ["tsukue", "yori", "hidari", "desu"]]
+    lm, _ = update_lm(sentences, ["migi", "hidari"], cfg, METHODS["rescam+o"], object_words=["terebi", "tsukue"])
+    assert {lm.word_to_class[w] for w in ("terebi", "tsukue")} == {OBJECT_CLASS}
+    assert {lm.word_to_class[w] for w in ("migi", "hidari")} == {LOCATION_CLASS}
+    assert lm.word_to_class["no"] == "no"
+
+
+def test_rescam_o_runs_algorithm1_and_scores_object_words(cfg):
+    """ReSCAM+O through the whole loop on Experiment II scenes (tiny settings: bookkeeping, not
+    quality): I^O + I^R per list, object words per scene per iteration, eq. (25) words and their PAR."""
+    scenes = simulate_experiment2(2, seed=5, per_concept=4)
+    res = run_algorithm1(scenes, cfg, "rescam+o", seed=3)
+    assert len(res.iterations) == 2 and all(len(it.mutual_information) == 3 for it in res.iterations)
+    assert all(len(it.object_words) == 16 for it in res.iterations)
+    m = res.final.metrics
+    assert len(m["learned_object_words"]) == 5 and set(m["object_words"]) <= set(TABLE11_OBJECT_WORDS)
+    assert 0.0 <= m["object_par"] <= 1.0 and "C_O" in res.final.fit.samples
+    assert res.final.estimate.object_table.shape[0] == 5
