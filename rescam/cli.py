@@ -52,6 +52,8 @@ def learn(
     config: Optional[Path] = typer.Option(None, help="TOML config (default: the paper's settings)."),
     seed: Optional[int] = typer.Option(None, help="Random seed (default: inference.seed of the config)."),
     chains: Optional[int] = typer.Option(None, help="Number of vectorised chains (default: config)."),
+    objects: bool = typer.Option(False, "--objects", help="With truewords: learn with the ReSCAM+O model "
+                                                          "(object words and categories too, section 4)."),
 ):
     """Learn concepts, words and reference objects; write metrics, posterior, diagnostics, figure."""
     from rescam.config import load_config
@@ -64,7 +66,7 @@ def learn(
         if seed is not None:
             overrides["inference.seed"] = seed
         cfg = load_config(config, overrides)
-        result = run_learn(load_scenes(data), cfg, method, base_dir=data.parent, progress=True)
+        result = run_learn(load_scenes(data), cfg, method, base_dir=data.parent, progress=True, objects=objects)
     except _USER_ERRORS as err:
         _fail(err)
     paths = write_run(result, out, cfg)
@@ -277,18 +279,29 @@ def diagnose(
 @app.command()
 def describe(
     run_dir: Path = typer.Argument(..., help="Run directory written by `rescam learn`."),
-    x: float = typer.Option(..., help="Relative location x' (m), in the reference object's frame (eq. 1)."),
-    y: float = typer.Option(..., help="Relative location y' (m); +y points towards the robot."),
+    x: Optional[float] = typer.Option(None, help="Relative location x' (m), in the reference object's frame (eq. 1)."),
+    y: Optional[float] = typer.Option(None, help="Relative location y' (m); +y points towards the robot."),
+    category: Optional[int] = typer.Option(None, help="ReSCAM+O: a recognised object category; prints its "
+                                                      "object words (eq. 25) instead."),
     method: str = typer.Option("posterior", help="posterior (average over draws) or point (the point estimate)."),
     top: int = typer.Option(5, help="How many words to print."),
 ):
-    """The location word for a new relative location (Appendix A, eq. 24)."""
+    """The location word for a new relative location (Appendix A, eq. 24), or with --category the
+    object word for a recognised object (eq. 25, ReSCAM+O runs)."""
     from rescam.locate import describe as run_describe
+    from rescam.locate import describe_object
 
     try:
-        if method not in ("posterior", "point"):
+        if category is not None:
+            if x is not None or y is not None:
+                raise ValueError("--category: give either a relative location (--x, --y) or a category, not both")
+            words = describe_object(run_dir, category)
+        elif x is None or y is None:
+            raise ValueError("--x and --y: both are needed (or --category for an object word)")
+        elif method not in ("posterior", "point"):
             raise ValueError(f"--method: {method!r} is not posterior or point")
-        words = run_describe(run_dir, x, y, method=method)
+        else:
+            words = run_describe(run_dir, x, y, method=method)
     except _USER_ERRORS as err:
         _fail(err)
     for word, p in words[:top]:
@@ -304,6 +317,8 @@ def locate(
     data: Optional[Path] = typer.Option(None, help="Scene file, for world coordinates (with --scene)."),
     scene: Optional[str] = typer.Option(None, help="Scene id in --data whose geometry gives world coordinates."),
     reference: Optional[int] = typer.Option(None, help="Candidate index of the reference object in --scene."),
+    object_word: Optional[str] = typer.Option(None, "--object", help="ReSCAM+O: an object word, e.g. terebi; "
+                                              "the reference is the object of --scene it most probably names."),
 ):
     """Where the speaker means by WORD: the posterior predictive density of the relative location.
 
@@ -317,7 +332,9 @@ def locate(
         if (data is None) != (scene is None):
             raise ValueError("--data and --scene: give both for world coordinates, or neither")
         sc = find_scene(data, scene) if data is not None else None
-        res = run_locate(run_dir, word, grid=grid, scene=sc, reference=reference)
+        if object_word is not None and sc is None:
+            raise ValueError("--object: needs --data and --scene (the objects whose categories it chooses from)")
+        res = run_locate(run_dir, word, grid=grid, scene=sc, reference=reference, object_word=object_word)
     except _USER_ERRORS as err:
         _fail(err)
     png = save_heatmap(res, out or run_dir / f"locate_{word}.png")

@@ -102,13 +102,17 @@ def learn_arrays(arrays: SceneArrays, cfg: RescamConfig, truth: list[TrueConcept
 
 
 def learn(scene_set: SceneSet, cfg: RescamConfig, method: str = "truewords",
-          seed: int | None = None, base_dir=None, progress: bool = False) -> LearnResult:
-    """Learn with a method of Table 9 (``base_dir``: where the scenes' lattice files are)."""
+          seed: int | None = None, base_dir=None, progress: bool = False, objects: bool = False) -> LearnResult:
+    """Learn with a method of Table 9 (``base_dir``: where the scenes' lattice files are);
+    ``objects`` learns TRUEWORDS with the ReSCAM+O model (the transcripts' object words too)."""
     if method not in METHODS:
         raise ValueError(f"--method: unknown method {method!r} (choose from {', '.join(METHODS)})")
+    if objects and method != "truewords":
+        raise ValueError("--objects: only with --method truewords (rescam+o is Algorithm 1 with objects)")
     if method == "truewords":
         arrays = scene_set.to_arrays()
-        return learn_arrays(arrays, cfg, true_concepts(scene_set, arrays), seed)
+        return learn_arrays(arrays, cfg, true_concepts(scene_set, arrays), seed,
+                            model="rescam+o" if objects else "rescam")
     from rescam.inference.iterative import run_algorithm1
 
     res = run_algorithm1(scene_set, cfg, method, seed=seed, base_dir=base_dir, progress=progress)

@@ -37,9 +37,11 @@ import numpy as np
 from rescam.inference.estimate import location_word_posterior, log_normal, log_vonmises, point_estimate
 
 __all__ = ["RunPosterior", "LocateResult", "load_posterior", "word_probabilities", "describe", "locate",
+           "describe_object", "object_category_probabilities",
            "save_heatmap", "find_scene", "local_to_world"]
 
 _SITES = ("C", "pi", "mu", "lam", "nu", "kappa", "phi", "psi")
+_OBJECT_SITES = ("C_O", "nu_O", "phi_O", "omega")
 _PAIR_CHUNK = 64  # (draw, concept) pairs evaluated at once on a grid
 _POINT_CHUNK = 256  # points evaluated at once by word_probabilities
 
@@ -88,7 +90,7 @@ def _read_posterior(run_dir: Path) -> RunPosterior:
     if missing:
         raise ValueError(f"{path}: posterior lacks site(s) {missing}")
     samples = {}
-    for k in _SITES:
+    for k in _SITES + tuple(k for k in _OBJECT_SITES if k in post):   # ReSCAM+O runs add the object sites
         a = np.asarray(post[k].values)
         samples[k] = a.reshape((-1,) + a.shape[2:])
     if "word" not in post.coords:
@@ -190,6 +192,39 @@ def describe(run_dir, x: float, y: float, *, method: str = "posterior") -> list[
     vocab = load_posterior(run_dir).vocab
     order = np.argsort(-p, kind="stable")
     return [(vocab[int(i)], float(p[i])) for i in order]
+
+
+def _object_samples(post: RunPosterior) -> dict:
+    if "phi_O" not in post.samples:
+        raise ValueError(f"{post.run_dir}: not a ReSCAM+O run (no object words); learn with --method rescam+o")
+    return post.samples
+
+
+def describe_object(run_dir, category: int) -> list[tuple[str, float]]:
+    """Eq. (25): the object words for a recognised object category, most probable first:
+    [(word, p(word | O = category, D)), ...] (posterior mean over the draws) of a ReSCAM+O run."""
+    from rescam.inference.estimate import object_word_table
+
+    post = load_posterior(run_dir)
+    table = object_word_table(_object_samples(post))
+    if not 0 <= int(category) < table.shape[0]:
+        raise ValueError(f"--category: must be in 0..{table.shape[0] - 1}, got {category}")
+    p = table[int(category)]
+    order = np.argsort(-p, kind="stable")
+    return [(post.vocab[int(i)], float(p[i])) for i in order]
+
+
+def object_category_probabilities(run_dir, word: str) -> np.ndarray:
+    """p(O = o | object word, D) for every recognised category o (the reverse of eq. 25): per draw
+    sum_k omega_k[o] nu^O_k phi^O_k[word], normalised, averaged over the draws."""
+    post = load_posterior(run_dir)
+    s = _object_samples(post)
+    w = post.word_index(word)
+    phi_o, nu_o = np.asarray(s["phi_O"], np.float64), np.asarray(s["nu_O"], np.float64)
+    k = nu_o.shape[-1]
+    omega = np.asarray(s["omega"], np.float64) if "omega" in s else np.broadcast_to(np.eye(k), (len(nu_o), k, k))
+    joint = np.einsum("dk,dk,dko->do", nu_o, phi_o[:, :, w], omega)
+    return np.mean(joint / np.maximum(joint.sum(axis=1, keepdims=True), 1e-300), axis=0)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -312,15 +347,22 @@ def local_to_world(local, robot, obj) -> np.ndarray:
 
 
 def locate(run_dir, word: str, *, grid: int | tuple = 200, extent: float | None = None,
-           scene=None, reference: int | None = None) -> LocateResult:
+           scene=None, reference: int | None = None, object_word: str | None = None) -> LocateResult:
     """Where a speaker saying ``word`` stands relative to the reference object: p(x' | word, D) on a grid.
 
     ``grid``: cells per axis of the square [-extent, extent]^2 (metres; default extent
     ceil10(|mu| + 4 sd) of the posterior means), or a pair (xs, ys) of increasing 1-D arrays.
     ``scene`` (a Scene with geometry, a Geometry, or a mapping with 'robot' and 'objects') with
     ``reference`` (object index; default: the scene's truth.reference, or 0 when there is one object)
-    adds world coordinates (eq. 1). Unknown ``word``: ValueError naming it and the learned words.
+    adds world coordinates (eq. 1). ``object_word`` (a ReSCAM+O run and a scene whose geometry has
+    ``categories``) picks the reference instead: the object whose recognised category is the most
+    probable for that word (:func:`object_category_probabilities`). Unknown ``word``: ValueError
+    naming it and the learned words.
     """
+    if object_word is not None:
+        if scene is None or reference is not None:
+            raise ValueError("object: give a scene (for its objects' categories) and no reference index")
+        reference = _reference_of_object(run_dir, object_word, scene)
     post = load_posterior(run_dir)
     w = post.word_index(word)
     xs, ys = _grid_axes(post, grid, extent)
@@ -367,6 +409,16 @@ def locate(run_dir, word: str, *, grid: int | tuple = 200, extent: float | None 
                         peak_density=float(dens[k]), polar_peak_angle_deg=float(np.degrees(qa)) % 360.0,
                         polar_peak_distance=float(qd), mass=float(np.sum(dens * cell)),
                         word_probability=p_word, n_draws=post.n_draws, world=world)
+
+
+def _reference_of_object(run_dir, object_word: str, scene) -> int:
+    geometry = scene.geometry if hasattr(scene, "utterance") else scene
+    cats = geometry.get("categories") if isinstance(geometry, Mapping) else getattr(geometry, "categories", None)
+    if not cats:
+        raise ValueError("object: the scene's geometry lists no object categories")
+    p = object_category_probabilities(run_dir, object_word)
+    score = [p[c] if 0 <= c < len(p) else 0.0 for c in cats]
+    return int(np.argmax(score))
 
 
 def save_heatmap(result: LocateResult, path: str | Path) -> Path:

@@ -127,3 +127,43 @@ def test_find_scene(tmp_path):
     assert find_scene(scenes, scenes.scenes[0].id or 'scenes[0]') == first
     with pytest.raises(ValueError, match="no scene with id"):
         find_scene(scenes, "nope")
+
+
+# --- ReSCAM+O: eq. (25) and locate --object ---------------------------------------------------
+
+@pytest.fixture(scope="session")
+def object_run_dir(tmp_path_factory):
+    """One ReSCAM+O run on Experiment II transcripts (J = 3, seed 0, 2 chains)."""
+    from rescam.scenes.simulate import simulate_experiment2
+
+    cfg = load_config(None, {"inference.num_chains": 2, "inference.seed": 0})
+    out = tmp_path_factory.mktemp("locate_object_run")
+    write_run(learn(simulate_experiment2(3, seed=0), cfg, objects=True), out, cfg)
+    return out
+
+
+def test_describe_object_gives_table11_words(object_run_dir, run_dir):
+    from rescam.locate import describe_object, object_category_probabilities
+    from rescam.scenes.simulate import TABLE11_OBJECT_WORDS
+
+    for k, word in enumerate(TABLE11_OBJECT_WORDS):
+        top, p = describe_object(object_run_dir, k)[0]
+        assert top == word and p > 0.5, (k, top, p)
+        assert int(np.argmax(object_category_probabilities(object_run_dir, word))) == k
+    with pytest.raises(ValueError, match="category"):
+        describe_object(object_run_dir, 5)
+    with pytest.raises(ValueError, match="not a ReSCAM\\+O run"):
+        describe_object(run_dir, 0)                          # a ReSCAM run has no object words
+
+
+def test_locate_with_an_object_word_picks_that_object(object_run_dir):
+    from rescam.scenes.simulate import TABLE11_OBJECT_WORDS
+
+    geometry = Geometry(robot=[0.0, 3.0], trainer=[1.0, 0.0], objects=[[-2.0, 0.0], [1.0, 1.0], [2.5, -1.0]],
+                        categories=[2, 0, 4])
+    for word, j in (("terebi", 1), ("sukuriiN", 0), ("pasokoN", 2)):
+        assert word in TABLE11_OBJECT_WORDS
+        r = locate(object_run_dir, "migi", grid=40, scene=geometry, object_word=word)
+        assert r.world["reference"] == j
+    with pytest.raises(ValueError, match="object"):
+        locate(object_run_dir, "migi", grid=40, scene=geometry, object_word="terebi", reference=0)
