@@ -89,6 +89,12 @@ def test_shipped_configs():
     assert paper.rescam == RescamConfig() and paper.language is None and len(cells(paper)) == 1250
     smoke = load_experiment(REPO / "configs/experiment1_smoke.toml")
     assert len(cells(smoke)) == 4 and smoke.rescam.iterative.iterations == 1
+    exp2 = load_experiment(REPO / "configs/experiment2.toml")
+    assert exp2.experiment.methods == ["rescam", "rescam+o"] and len(cells(exp2)) == 500
+    assert exp2.language.object_words == ("terebi", "seNpuuki", "sukuriiN", "tsukue", "pasokoN")
+    assert exp2.language.function_words == ("no", "yori") and exp2.rescam == RescamConfig()
+    madeup = load_experiment(REPO / "configs/experiment2_madeup.toml")
+    assert not set(madeup.language.object_words) & set(exp2.language.object_words)
 
 
 def test_experiment_toml_round_trip(tmp_path):
