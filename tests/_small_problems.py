@@ -9,6 +9,12 @@ Nothing here is a test. Everything stochastic takes an explicit key / seed.
   (chi-square and KS of the ranks), :func:`sbc_report` (several statistics, Bonferroni),
 * :func:`make_sbc_runner` - one compiled program that runs the kernel on R simulated data sets at once
   (``jax.vmap`` over replications of ``kernel.init`` / ``kernel.sample``; one chain per replication).
+
+The prior simulation, log joint, true statistics and SBC runner default to ``rescam_model`` and
+:func:`sbc_statistics`; ``model`` / ``latents`` / ``extra`` (names of further per-replication
+model keyword arguments, e.g. ReSCAM+O's ``category``) / ``statistics`` let another model of the
+same masks and data (x, w) reuse them (tests/test_sbc_o.py). The defaults run exactly the programs
+they ran before these arguments existed.
 """
 
 from __future__ import annotations
@@ -53,14 +59,16 @@ def full_masks(n: int, j: int, t: int):
     return jnp.ones((n, j), bool), jnp.ones((n, t), bool)
 
 
-def model_kwargs(x, w, cand_mask, word_mask, hyper: Hyper) -> dict:
-    return dict(x=x, w=w, cand_mask=cand_mask, word_mask=word_mask, hyper=hyper)
+def model_kwargs(x, w, cand_mask, word_mask, hyper: Hyper, **extra) -> dict:
+    return dict(x=x, w=w, cand_mask=cand_mask, word_mask=word_mask, hyper=hyper, **extra)
 
 
-def log_joint(sites: dict, x, w, cand_mask, word_mask, hyper: Hyper):
-    """log p(x, w, sites) of ``rescam_model`` (numpyro.infer.util.log_density); vmappable."""
-    params = {k: sites[k] for k in LATENTS}
-    return log_density(rescam_model, (), model_kwargs(x, w, cand_mask, word_mask, hyper), params)[0]
+def log_joint(sites: dict, x, w, cand_mask, word_mask, hyper: Hyper, model=rescam_model, latents=LATENTS,
+              **extra):
+    """log p(x, w, sites) of ``model`` (default ``rescam_model``; numpyro.infer.util.log_density) at the
+    ``latents`` of ``sites``; ``extra`` are further model keyword arguments (observed covariates). Vmappable."""
+    params = {k: sites[k] for k in latents}
+    return log_density(model, (), model_kwargs(x, w, cand_mask, word_mask, hyper, **extra), params)[0]
 
 
 def enumerate_labellings(n: int, s: int) -> np.ndarray:
@@ -162,15 +170,15 @@ def format_report(results: list[UniformityResult]) -> str:
 # ------------------------------------------------------------------------------------------------
 # prior simulation
 # ------------------------------------------------------------------------------------------------
-def simulate_prior(key, hyper: Hyper, cand_mask, word_mask, num: int):
-    """``num`` draws of all sites and data (x, w) from ``rescam_model``'s prior via
+def simulate_prior(key, hyper: Hyper, cand_mask, word_mask, num: int, model=rescam_model):
+    """``num`` draws of all sites and data (x, w) from ``model``'s prior (default ``rescam_model``) via
     ``numpyro.infer.Predictive`` (jitted so the persistent cache keeps it). The truncated CRP's
     ``sample`` is exact (rejection inside it), see test_crp_exact.py."""
     from numpyro.infer import Predictive
 
     @jax.jit
     def sim(k):
-        return Predictive(rescam_model, num_samples=num)(k, cand_mask=cand_mask, word_mask=word_mask, hyper=hyper)
+        return Predictive(model, num_samples=num)(k, cand_mask=cand_mask, word_mask=word_mask, hyper=hyper)
 
     return {k: np.asarray(v) for k, v in sim(key).items()}
 
@@ -198,28 +206,45 @@ def sbc_statistics(sites: dict, log_joint_value, w, s_max: int) -> dict:
     )
 
 
-def true_statistics(prior: dict, hyper: Hyper, cand_mask, word_mask) -> dict:
-    lj = jax.jit(jax.vmap(lambda s, x, w: log_joint(s, x, w, cand_mask, word_mask, hyper)))(
-        {k: prior[k] for k in LATENTS}, prior["x"], prior["w"]
-    )
-    one = lambda s, l, w: sbc_statistics(s, l, w, hyper.s_max)  # noqa: E731
-    out = jax.vmap(one)({k: jnp.asarray(prior[k]) for k in LATENTS}, lj, jnp.asarray(prior["w"]))
+def default_statistics(sites: dict, log_joint_value, data: dict, hyper: Hyper) -> dict:
+    """:func:`sbc_statistics` in the form ``true_statistics`` / ``make_sbc_runner`` call a statistics
+    function: ``data`` holds ``w`` and the ``extra`` model keyword arguments of one replication."""
+    return sbc_statistics(sites, log_joint_value, data["w"], hyper.s_max)
+
+
+def true_statistics(prior: dict, hyper: Hyper, cand_mask, word_mask, *, model=rescam_model, latents=LATENTS,
+                    extra: tuple = (), statistics=default_statistics) -> dict:
+    """``statistics`` of every prior draw (``prior`` as from :func:`simulate_prior`, plus the ``extra``
+    model keyword arguments of each replication, [R, ...])."""
+    def lj_one(s, x, w, *ev):
+        return log_joint(s, x, w, cand_mask, word_mask, hyper, model, latents, **dict(zip(extra, ev)))
+
+    ev = [jnp.asarray(prior[k]) for k in extra]
+    lj = jax.jit(jax.vmap(lj_one))({k: prior[k] for k in latents}, prior["x"], prior["w"], *ev)
+
+    def one(s, l, w, *ev):
+        return statistics(s, l, dict(w=w, **dict(zip(extra, ev))), hyper)
+
+    out = jax.vmap(one)({k: jnp.asarray(prior[k]) for k in latents}, lj, jnp.asarray(prior["w"]), *ev)
     return {k: np.asarray(v) for k, v in out.items()}
 
 
-def make_sbc_runner(kernel, hyper: Hyper, cand_mask, word_mask, num_warmup: int, num_draws: int, thin: int):
-    """A jitted f(keys [R], x [R, N, J, 2], w [R, N, T]) -> dict of [R, num_draws] statistics: per
-    replication one chain of ``kernel`` (init, ``num_warmup`` sweeps with step adaptation, then
-    ``num_draws`` draws kept every ``thin`` sweeps); also returns the kappa acceptance rate [R, L]."""
+def make_sbc_runner(kernel, hyper: Hyper, cand_mask, word_mask, num_warmup: int, num_draws: int, thin: int,
+                    *, extra: tuple = (), statistics=default_statistics):
+    """A jitted f(keys [R], x [R, N, J, 2], w [R, N, T], *extra values [R, ...]) -> dict of
+    [R, num_draws] statistics: per replication one chain of ``kernel`` (init, ``num_warmup`` sweeps with
+    step adaptation, then ``num_draws`` draws kept every ``thin`` sweeps); also returns the kappa
+    acceptance rate [R, L]. ``extra`` names further model keyword arguments (e.g. ``("category",)``)."""
 
-    def run_one(key, x, w):
-        kw = model_kwargs(x, w, cand_mask, word_mask, hyper)
+    def run_one(key, x, w, *ev):
+        named = dict(zip(extra, ev))
+        kw = model_kwargs(x, w, cand_mask, word_mask, hyper, **named)
         state = kernel.init(key, num_warmup, None, (), kw)
         state = lax.fori_loop(0, num_warmup, lambda i, s: kernel.sample(s, (), kw), state)
 
         def draw(state, _):
             state = lax.fori_loop(0, thin, lambda i, s: kernel.sample(s, (), kw), state)
-            out = sbc_statistics(state.sites, state.log_joint, w, hyper.s_max)
+            out = statistics(state.sites, state.log_joint, dict(w=w, **named), hyper)
             out["accept_prob"] = state.accept_prob
             return state, out
 
@@ -227,3 +252,19 @@ def make_sbc_runner(kernel, hyper: Hyper, cand_mask, word_mask, num_warmup: int,
         return out
 
     return jax.jit(jax.vmap(run_one))
+
+
+def finish_sbc(true: dict, out: dict, size: dict, seed: int, skip=()) -> tuple[list[UniformityResult], float]:
+    """Rank report of an SBC run (statistics in ``skip`` left out) and its mean kappa acceptance."""
+    out = {k: np.asarray(v) for k, v in out.items()}
+    true = {k: v for k, v in true.items() if k not in skip}
+    return sbc_report(true, out, size["draws"], size["bins"], seed=seed), float(out["accept_prob"].mean())
+
+
+def assert_calibrated(results, seconds: float, acc: float, label: str, family_level: float = 0.01) -> None:
+    """Every statistic's rank histogram uniform at ``family_level`` / #statistics (Bonferroni)."""
+    level = family_level / len(results)
+    print(f"\nSBC {label}: {seconds:.0f}s, kappa acceptance {acc:.2f}, per-statistic level {level:.4f}\n"
+          + format_report(results))
+    bad = [r.name for r in results if r.pvalue < level]
+    assert not bad, f"ranks not uniform for {bad}"

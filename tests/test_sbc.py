@@ -31,7 +31,6 @@ from __future__ import annotations
 import time
 
 import jax
-import numpy as np
 import pytest
 
 from rescam.jaxsetup import configure_jax
@@ -42,10 +41,11 @@ from rescam.inference.kernel import ReSCAMGibbs  # noqa: E402
 from rescam.models.rescam import Hyper  # noqa: E402
 
 from _small_problems import (  # noqa: E402
+    assert_calibrated,
+    finish_sbc,
     format_report,
     full_masks,
     make_sbc_runner,
-    sbc_report,
     simulate_prior,
     small_config,
     true_statistics,
@@ -75,18 +75,12 @@ def run_sbc(size: dict, sim_cfg=None, kernel_cfg=None, seed: int = 0, skip=()):
     true = true_statistics(prior, sim_hyper, cm, wm)
     runner = make_sbc_runner(ReSCAMGibbs(), kernel_hyper, cm, wm, size["warmup"], size["draws"], size["thin"])
     out = runner(jax.random.split(k_run, size["reps"]), prior["x"], prior["w"])
-    out = {k: np.asarray(v) for k, v in out.items()}
-    true = {k: v for k, v in true.items() if k not in skip}
-    results = sbc_report(true, out, size["draws"], size["bins"], seed=seed)
-    return results, time.time() - t0, float(out["accept_prob"].mean())
+    results, acc = finish_sbc(true, out, size, seed, skip)
+    return results, time.time() - t0, acc
 
 
 def _assert_calibrated(results, seconds, acc, label):
-    level = FAMILY_LEVEL / len(results)
-    print(f"\nSBC {label}: {seconds:.0f}s, kappa acceptance {acc:.2f}, per-statistic level {level:.4f}\n"
-          + format_report(results))
-    bad = [r.name for r in results if r.pvalue < level]
-    assert not bad, f"ranks not uniform for {bad}"
+    assert_calibrated(results, seconds, acc, "" + label, FAMILY_LEVEL)
 
 
 def test_sbc_fast():
