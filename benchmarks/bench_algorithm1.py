@@ -6,7 +6,7 @@ Run from the repository root::
 
     .venv/bin/python benchmarks/bench_algorithm1.py                      # one trial per method, J = 3 and 20
     .venv/bin/python benchmarks/bench_algorithm1.py --candidates 3 --methods rescam baseline
-    .venv/bin/python benchmarks/bench_algorithm1.py --from-grid experiments/results/experiment1
+    .venv/bin/python benchmarks/bench_algorithm1.py --from-grid experiments/results/experiment1 [--last N]
 
 The first form runs trials itself with the paper's settings (Table 8; ``--config`` to change),
 trial index 0 and base seed 0, so each is the same trial as cell (method, J, 0) of
@@ -70,9 +70,12 @@ def run_benchmark(methods, candidates, config) -> tuple[str, list[list[str]]]:
     return note, table
 
 
-def from_grid(directory: Path) -> tuple[str, list[list[str]]]:
+def from_grid(directory: Path, last: int | None = None) -> tuple[str, list[list[str]]]:
     rows = [json.loads(line) for line in (directory / "trials.jsonl").read_text().splitlines()
             if line.strip().endswith("}")]
+    total = len(rows)
+    if last:                        # e.g. only the rows computed since a change of the code
+        rows = rows[-last:]
     table = []
     for m in METHODS:
         for J in sorted({r["n_candidates"] for r in rows}):
@@ -80,7 +83,8 @@ def from_grid(directory: Path) -> tuple[str, list[list[str]]]:
             if cell:
                 table.append(_row(m, J, cell))
     compute = sum(r["seconds"] for r in rows)
-    note = f"Grid `{directory}`: {len(rows)} finished trials, {compute / 3600:.2f} h of trial compute"
+    note = f"Grid `{directory}`: {len(rows)} finished trials{f' (the last {last} of {total})' if last else ''}, " \
+           f"{compute / 3600:.2f} h of trial compute"
     progress = directory / "progress.json"
     if progress.exists():
         p = json.loads(progress.read_text())
@@ -94,9 +98,10 @@ def main(argv=None) -> None:
     ap.add_argument("--candidates", nargs="+", type=int, default=[3, 20])
     ap.add_argument("--config", type=Path, default=None)
     ap.add_argument("--from-grid", type=Path, default=None)
+    ap.add_argument("--last", type=int, default=None, help="with --from-grid: only the last N rows")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/algorithm1.md"))
     args = ap.parse_args(argv)
-    note, table = (from_grid(args.from_grid) if args.from_grid
+    note, table = (from_grid(args.from_grid, args.last) if args.from_grid
                    else run_benchmark(args.methods, args.candidates, args.config))
     text = (f"## Algorithm 1: seconds per trial by phase\n\n{_machine()}\n\n{note}\n{_markdown(table)}\n\n"
             "`other`: scene simulation, point estimates, metrics and diagnostics of the final fit.\n")
