@@ -23,6 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from rescam.evaluation.figures import save_figure  # noqa: E402
+from rescam.evaluation.report import _fmt, _md  # noqa: E402  (report imports this module lazily)
 
 __all__ = ["has_conditions", "conditions_table", "plot_fig_b1", "trend_table", "write_conditions_report"]
 
@@ -88,20 +89,6 @@ def trend_table(table: pd.DataFrame, near: float = 6.0) -> pd.DataFrame:
             rec[f"{metric} d>{near:g}"] = col[g["distance_mean"] > near].mean()
         records.append(rec)
     return pd.DataFrame(records)
-
-
-def _fmt(x) -> str:
-    if isinstance(x, float):
-        return "-" if pd.isna(x) else f"{x:.3f}"
-    return str(x)
-
-
-def _md(table: pd.DataFrame) -> str:
-    if table.empty:
-        return "(none)\n"
-    lines = ["| " + " | ".join(map(str, table.columns)) + " |", "|" + "---|" * len(table.columns)]
-    lines += ["| " + " | ".join(_fmt(v) for v in row) + " |" for row in table.itertuples(index=False)]
-    return "\n".join(lines) + "\n"
 
 
 def _summary_md(table: pd.DataFrame) -> str:
