@@ -127,27 +127,27 @@ class _Tables(NamedTuple):
     ref: jax.Array      # [N, J, S]   log p(x_n, pi_n = j | C^R_n = s)
     obj: jax.Array      # [N, J, K]   log nu^O_k + log omega_k(O_nj)
     words: jax.Array    # [N, T, T, S, K]
+    words_sum: jax.Array  # [N, S, K]  the word positions summed out
 
 
 def _tables(data: DataO, sites: dict, hyper: Hyper) -> _Tables:
     ref = log_reference_table(as_data(data), sites["mu"], sites["lam"], sites["nu"], sites["kappa"], hyper.e)
     obj = log_object_table(data, omega_matrix(sites, hyper)) + jnp.log(jnp.maximum(sites["nu_O"], TINY))
-    return _Tables(ref, obj, log_word_pair_table(data, sites["phi"], sites["phi_O"], sites["psi"]))
+    words = log_word_pair_table(data, sites["phi"], sites["phi_O"], sites["psi"])
+    return _Tables(ref, obj, words, logsumexp(words, axis=(1, 2)))
 
 
 def _concept_marginal(t: _Tables):
     """log p(x_n, O_n, w_n | C^R_n = s) with pi, C^O, z^R, z^O summed out -> [N, S]."""
-    words = logsumexp(t.words, axis=(1, 2))                                   # [N, S, K]
     ref_obj = logsumexp(t.ref[..., None] + t.obj[:, :, None, :], axis=1)    # [N, S, K]
-    return logsumexp(ref_obj + words, axis=-1)
+    return logsumexp(ref_obj + t.words_sum, axis=-1)
 
 
 def draw_reference_and_category(key, t: _Tables, c):
     """(pi_n, C^O_n) | C^R_n jointly, the word positions summed out."""
     n = c.shape[0]
     ref = jnp.take_along_axis(t.ref, c[:, None, None], axis=2)[..., 0]          # [N, J]
-    words = logsumexp(t.words, axis=(1, 2))                                     # [N, S, K]
-    words_c = jnp.take_along_axis(words, c[:, None, None], axis=1)[:, 0]       # [N, K]
+    words_c = jnp.take_along_axis(t.words_sum, c[:, None, None], axis=1)[:, 0]  # [N, K]
     logits = (ref[:, :, None] + t.obj + words_c[:, None, :]).reshape(n, -1)     # [N, J * K]
     flat = inverse_cdf_categorical(jax.random.uniform(key, (n,)), logits)
     k = t.obj.shape[2]
