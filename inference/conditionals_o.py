@@ -130,9 +130,11 @@ class _Tables(NamedTuple):
     words_sum: jax.Array  # [N, S, K]  the word positions summed out
 
 
-def _tables(data: DataO, sites: dict, hyper: Hyper) -> _Tables:
+def _tables(data: DataO, sites: dict, hyper: Hyper, object_table=None) -> _Tables:
     ref = log_reference_table(as_data(data), sites["mu"], sites["lam"], sites["nu"], sites["kappa"], hyper.e)
-    obj = log_object_table(data, omega_matrix(sites, hyper)) + jnp.log(jnp.maximum(sites["nu_O"], TINY))
+    if object_table is None:
+        object_table = log_object_table(data, omega_matrix(sites, hyper))
+    obj = object_table + jnp.log(jnp.maximum(sites["nu_O"], TINY))
     words = log_word_pair_table(data, sites["phi"], sites["phi_O"], sites["psi"])
     return _Tables(ref, obj, words, logsumexp(words, axis=(1, 2)))
 
@@ -162,11 +164,11 @@ def draw_word_positions(key, t: _Tables, c, c_o):
     return (flat // tt).astype(jnp.int32), (flat % tt).astype(jnp.int32)
 
 
-def draw_scene_latents(key, data: DataO, sites: dict, hyper: Hyper) -> dict:
+def draw_scene_latents(key, data: DataO, sites: dict, hyper: Hyper, object_table=None) -> dict:
     """Steps 3-5 of the sweep: C^R by CRP Gibbs with every other per-scene latent summed out, then
     (pi, C^O) | C^R and (z^R, z^O) | C^R, C^O (module docstring)."""
     k1, k2, k3 = jax.random.split(key, 3)
-    t = _tables(data, sites, hyper)
+    t = _tables(data, sites, hyper, object_table)
     c = crp_gibbs(k1, sites["C"], _concept_marginal(t), hyper.partition_prior(data.words.shape[0]))
     pi, c_o = draw_reference_and_category(k2, t, c)
     z, z_o = draw_word_positions(k3, t, c, c_o)
@@ -177,7 +179,7 @@ def update_discrete_o(key, data: DataO, sites: dict, hyper: Hyper) -> dict:
     """Steps 2-5 of the sweep (module docstring): nu by the collapsed MH move given C^O, then
     :func:`draw_scene_latents`."""
     k0, k1 = jax.random.split(key)
-    omega = omega_matrix(sites, hyper)
-    extra = jnp.take_along_axis(log_object_table(data, omega), sites["C_O"][:, None, None], axis=2)[..., 0]
+    table = log_object_table(data, omega_matrix(sites, hyper))        # omega is not moved by the nu step
+    extra = jnp.take_along_axis(table, sites["C_O"][:, None, None], axis=2)[..., 0]
     sites = nu_collapsed_mh(k0, as_data(data), sites, hyper, extra=extra)
-    return draw_scene_latents(k1, data, sites, hyper)
+    return draw_scene_latents(k1, data, sites, hyper, table)

@@ -277,18 +277,22 @@ def point_estimate(samples: dict[str, np.ndarray], vocab, partition: str = "vi")
     )
 
 
-def object_word_table(samples: dict[str, np.ndarray]) -> np.ndarray:
-    """p(w | O = o) of eq. (25) for every recognised category o, averaged over the draws -> [K, V].
-
-    Per draw: p(w | o) ∝ sum_k phi^O_k[w] nu^O_k omega_k[o]; a sum over the categories k, so the
-    average is untouched by label switching of k (with the one-hot omega of section 6.1 there is
-    none: k is the recognised category). ``omega`` absent from the samples means one-hot."""
+def object_word_joint(samples: dict[str, np.ndarray]) -> np.ndarray:
+    """Per draw, p(w, O = o) up to a constant: sum_k nu^O_k omega_k[o] phi^O_k[w] -> [D, K, V]
+    (eq. 25's sum; ``omega`` absent from the samples means the one-hot omega of section 6.1)."""
     phi_o, nu_o = np.asarray(samples["phi_O"], np.float64), np.asarray(samples["nu_O"], np.float64)
     k = nu_o.shape[-1]
     omega = np.asarray(samples["omega"], np.float64) if "omega" in samples else np.broadcast_to(np.eye(k), (len(nu_o), k, k))
-    weight = nu_o[:, :, None] * omega                              # [D, k, o]
-    weight = weight / np.maximum(weight.sum(axis=1, keepdims=True), 1e-300)
-    return np.einsum("dko,dkv->ov", weight, phi_o) / len(nu_o)
+    return np.einsum("dk,dko,dkv->dov", nu_o, omega, phi_o)
+
+
+def object_word_table(samples: dict[str, np.ndarray]) -> np.ndarray:
+    """p(w | O = o) of eq. (25) for every recognised category o, averaged over the draws -> [K, V].
+
+    A sum over the categories k per draw (:func:`object_word_joint`), so the average is untouched
+    by label switching of k (with the one-hot omega of section 6.1 there is none)."""
+    joint = object_word_joint(samples)
+    return np.mean(joint / np.maximum(joint.sum(axis=2, keepdims=True), 1e-300), axis=0)
 
 
 def describe_object(estimate: PointEstimate, recognised) -> list[str]:

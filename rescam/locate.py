@@ -217,13 +217,11 @@ def describe_object(run_dir, category: int) -> list[tuple[str, float]]:
 def object_category_probabilities(run_dir, word: str) -> np.ndarray:
     """p(O = o | object word, D) for every recognised category o (the reverse of eq. 25): per draw
     sum_k omega_k[o] nu^O_k phi^O_k[word], normalised, averaged over the draws."""
+    from rescam.inference.estimate import object_word_joint
+
     post = load_posterior(run_dir)
-    s = _object_samples(post)
     w = post.word_index(word)
-    phi_o, nu_o = np.asarray(s["phi_O"], np.float64), np.asarray(s["nu_O"], np.float64)
-    k = nu_o.shape[-1]
-    omega = np.asarray(s["omega"], np.float64) if "omega" in s else np.broadcast_to(np.eye(k), (len(nu_o), k, k))
-    joint = np.einsum("dk,dk,dko->do", nu_o, phi_o[:, :, w], omega)
+    joint = object_word_joint(_object_samples(post))[:, :, w]          # [D, K]
     return np.mean(joint / np.maximum(joint.sum(axis=1, keepdims=True), 1e-300), axis=0)
 
 
