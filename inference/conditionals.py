@@ -35,6 +35,8 @@ from rescam.models.distributions import (
 )
 from rescam.models.rescam import Hyper
 
+from .gamma import dirichlet_from_log_gamma, log_gamma
+
 TINY = float(jnp.finfo(jnp.float32).tiny)
 
 
@@ -162,14 +164,15 @@ def draw_word_position(key, word_table, c):
 
 
 def _floor(p):
-    """float32 Gamma(0.1) draws underflow to 0 now and then; a probability of exactly 0 makes
-    Dir(0.1).log_prob +inf, so probabilities are floored at the smallest normal float (mass < 1e-37)."""
+    """A Dirichlet(0.1) component can underflow to 0 in float32 even when normalised in log space; a
+    probability of exactly 0 makes Dir(0.1).log_prob +inf, so probabilities are floored at the
+    smallest normal float (mass < 1e-37)."""
     return jnp.maximum(p, TINY)
 
 
 def _dirichlet(key, concentration):
-    g = jax.random.gamma(key, concentration)
-    return _floor(g / jnp.sum(g, axis=-1, keepdims=True))
+    """Dirichlet draws along the last axis, from our vectorised log-Gamma sampler (gamma.py)."""
+    return _floor(dirichlet_from_log_gamma(log_gamma(key, concentration)))
 
 
 def location_words(data: Data, z):
@@ -224,7 +227,7 @@ def draw_mu_lam(key, d, prior):
     """(mu, lam) | reference distances ~ Normal-Gamma posterior of eqs. (3)-(4)."""
     mu_n, lam_n, a_n, b_n = normal_gamma_posterior(d, prior)
     k1, k2 = jax.random.split(key)
-    lam = jax.random.gamma(k1, a_n) / b_n
+    lam = jnp.exp(log_gamma(k1, a_n)) / b_n
     return mu_given_lam(k2, lam, mu_n, lam_n), lam
 
 
@@ -314,9 +317,9 @@ def draw_initial_reference(key, data: Data, e):
 def update_parameters(key, data: Data, sites: dict, hyper: Hyper, step):
     """Steps 1-4 of the sweep: every continuous site given the discrete latents (C, pi, z).
 
-    phi, psi and lam are drawn through ONE ``jax.random.gamma`` call on their concatenated shape
-    parameters: the same draws as :func:`draw_phi`, :func:`draw_psi`, :func:`draw_mu_lam`, but a
-    gamma sampler compiles in 1-2 s, so one instead of three saves seconds on every compile."""
+    phi, psi and lam are drawn through ONE :func:`~rescam.inference.gamma.log_gamma` call on their
+    concatenated shape parameters (the draws of :func:`draw_phi`, :func:`draw_psi` and
+    :func:`draw_mu_lam` in one vectorised rejection sampler: fewer ops to compile and run)."""
     pr, s, v = hyper.cfg.priors, hyper.s_max, hyper.vocab_size
     c, pi, z = sites["C"], sites["pi"], sites["z"]
     k = jax.random.split(key, 4)
@@ -327,11 +330,10 @@ def update_parameters(key, data: Data, sites: dict, hyper: Hyper, step):
         psi_concentration(data, z, pr.words.beta_psi, v),
         jnp.reshape(a_n, (1,)).astype(jnp.float32),
     ])
-    g = jax.random.gamma(k[0], shapes)
-    g_phi = g[: s * v].reshape(s, v)
-    phi = _floor(g_phi / jnp.sum(g_phi, axis=1, keepdims=True))
-    psi = _floor(g[s * v : s * v + v] / jnp.sum(g[s * v : s * v + v]))
-    lam = g[-1] / b_n
+    lg = log_gamma(k[0], shapes)
+    phi = _floor(dirichlet_from_log_gamma(lg[: s * v].reshape(s, v)))
+    psi = _floor(dirichlet_from_log_gamma(lg[s * v : s * v + v]))
+    lam = jnp.exp(lg[-1]) / b_n
     mu = mu_given_lam(k[1], lam, mu_n, lam_n)
     stats = concept_angle_stats(c, theta, s)
     nu = draw_nu(k[2], stats, sites["kappa"], pr.nu)
