@@ -70,8 +70,11 @@ class Lattice:
         if self.times is not None:
             set_(self, "times", np.asarray(self.times, dtype=np.float64).reshape(-1))
         self._validate(n_arcs)
-        set_(self, "_topo", self._topological_order())
-        if not np.isfinite(self.forward()[self.end]):
+        out = self.out_arcs()
+        set_(self, "_topo", self._topological_order(out))
+        # every score is finite (checked above), so a path has a finite score iff it exists: a
+        # reachability pass says what forward()[end] > -inf would, without the log-adds
+        if not self._reaches_end(out):
             raise LatticeError(f"{self.name}: no path from start node {self.start} to end node {self.end}")
 
     # ------------------------------------------------------------------ validation
@@ -100,20 +103,31 @@ class Lattice:
         if self.times is not None and self.times.shape != (self.n_nodes,):
             raise LatticeError(f"{name}: field 'times' needs one entry per node ({self.n_nodes})")
 
-    def _topological_order(self) -> np.ndarray:
-        indeg = np.bincount(self.dst, minlength=self.n_nodes)
-        out = self.out_arcs()
+    def _reaches_end(self, out: list[list[int]]) -> bool:
+        reach = [False] * self.n_nodes
+        reach[self.start] = True
+        dst = self.dst.tolist()
+        for v in self._topo.tolist():
+            if reach[v]:
+                for a in out[v]:
+                    reach[dst[a]] = True
+        return reach[self.end]
+
+    def _topological_order(self, out: list[list[int]] | None = None) -> np.ndarray:
+        indeg = np.bincount(self.dst, minlength=self.n_nodes).tolist()
+        out = self.out_arcs() if out is None else out
+        dst = self.dst.tolist()
         order, stack = [], [v for v in range(self.n_nodes) if indeg[v] == 0]
         while stack:
             v = stack.pop()
             order.append(v)
             for a in out[v]:
-                w = int(self.dst[a])
+                w = dst[a]
                 indeg[w] -= 1
                 if indeg[w] == 0:
                     stack.append(w)
         if len(order) < self.n_nodes:
-            cyc = int(np.flatnonzero(indeg > 0)[0])
+            cyc = next(v for v in range(self.n_nodes) if indeg[v] > 0)
             raise LatticeError(f"{self.name}: arcs form a cycle (through node {cyc}); a lattice must be a DAG")
         return np.asarray(order, dtype=np.int64)
 
@@ -128,14 +142,14 @@ class Lattice:
 
     def out_arcs(self) -> list[list[int]]:
         out: list[list[int]] = [[] for _ in range(self.n_nodes)]
-        for a, s in enumerate(self.src):
-            out[int(s)].append(a)
+        for a, s in enumerate(self.src.tolist()):
+            out[s].append(a)
         return out
 
     def in_arcs(self) -> list[list[int]]:
         inc: list[list[int]] = [[] for _ in range(self.n_nodes)]
-        for a, d in enumerate(self.dst):
-            inc[int(d)].append(a)
+        for a, d in enumerate(self.dst.tolist()):
+            inc[d].append(a)
         return inc
 
     def scores(self, acoustic_scale: float = 1.0, lm_scale: float = 1.0) -> np.ndarray:
