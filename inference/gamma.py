@@ -48,9 +48,14 @@ def _propose(key, d, c, shape):
 
 
 def log_gamma(key, a, rounds: int = 4):
-    """log of Gamma(a, 1) draws, one per element of ``a`` (a > 0), exact for every ``rounds``."""
+    """log of Gamma(a, 1) draws, one per element of ``a`` (a > 0), exact for every ``rounds``.
+
+    An element with a = 0 gives -inf (the point mass at 0); a NaN, negative or infinite ``a`` gives
+    NaN, as ``jax.random.gamma`` does (without the guard it would never accept and loop forever)."""
     a = jnp.asarray(a)
-    a = a.astype(jnp.result_type(a, jnp.float32))
+    a = a_in = a.astype(jnp.result_type(a, jnp.float32))
+    valid = jnp.isfinite(a) & (a > 0)
+    a = jnp.where(valid, a, 1.0)
     boost = a < 1.0
     b = jnp.where(boost, a + 1.0, a)
     d = b - 1.0 / 3.0
@@ -58,7 +63,7 @@ def log_gamma(key, a, rounds: int = 4):
     k_rounds, k_boost, k_loop = jax.random.split(key, 3)
     ok, val = jax.vmap(lambda k: _propose(k, d, c, a.shape))(jax.random.split(k_rounds, rounds))
     first = jnp.argmax(ok, axis=0)                       # the first accepted round
-    done = jnp.any(ok, axis=0)
+    done = jnp.any(ok, axis=0) | ~valid
     out = jnp.take_along_axis(val, first[None], axis=0)[0]
 
     def cond(carry):
@@ -72,7 +77,8 @@ def log_gamma(key, a, rounds: int = 4):
 
     _, _, out = lax.while_loop(cond, body, (k_loop, done, out))
     u = jax.random.uniform(k_boost, a.shape, a.dtype, minval=jnp.finfo(a.dtype).tiny)
-    return jnp.where(boost, out + jnp.log(u) / a, out)
+    out = jnp.where(boost, out + jnp.log(u) / a, out)
+    return jnp.where(valid, out, jnp.where(a_in == 0, -jnp.inf, jnp.nan))
 
 
 def gamma(key, a, rounds: int = 4):

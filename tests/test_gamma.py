@@ -53,3 +53,9 @@ def test_same_key_same_draws_and_vmap():
     np.testing.assert_array_equal(log_gamma(k, a), log_gamma(k, a))
     batched = jax.vmap(log_gamma, in_axes=(0, None))(jax.random.split(k, 3), a)
     assert batched.shape == (3, 3) and bool(jnp.all(jnp.isfinite(batched)))
+
+
+def test_degenerate_shapes_do_not_hang():
+    """a = 0 is the point mass at 0 (log -inf); NaN, negative or infinite a give NaN and end."""
+    out = np.asarray(log_gamma(jax.random.PRNGKey(0), jnp.array([0.0, -1.0, jnp.nan, jnp.inf, 2.0])))
+    assert out[0] == -np.inf and np.all(np.isnan(out[1:4])) and np.isfinite(out[4])
