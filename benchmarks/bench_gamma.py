@@ -11,6 +11,7 @@ prints a Markdown table with the ratio.
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import time
 from datetime import datetime, timezone
@@ -54,7 +55,8 @@ def main() -> None:
         "## Gamma draws of one sweep: jax.random.gamma vs inference/gamma.py",
         "",
         f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC; {platform.machine()}, Python {platform.python_version()}, "
-        f"jax {jax.__version__}; {args.lists} lists x {n} shapes; median of {args.repeats}",
+        f"jax {jax.__version__}; {args.lists} lists x {n} shapes; median of {args.repeats}; "
+        f"load average {' / '.join(f'{x:.2f}' for x in os.getloadavg())}",
         "",
         "| sampler | ms per sweep's draws | ratio to jax.random.gamma |",
         "|---|---|---|",

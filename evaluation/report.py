@@ -355,15 +355,25 @@ def _all_exact(row) -> bool:
     return all(c["word"] in row["location_words"] for c in row["true_concepts"])
 
 
+def _fragment_share(row) -> float:
+    """Share of the row's true words that were not learned but a proper part of them was (a learned
+    location word that is a substring of the true word: 'dari' or 'hi' for 'hidari')."""
+    learned = [w for w in row["location_words"] if w]
+    words = [c["word"] for c in row["true_concepts"]]
+    return float(np.mean([w not in learned and any(v in w for v in learned) for w in words]))
+
+
 def learning_fractions(df: pd.DataFrame) -> pd.DataFrame:
     """Per method x J: ``trials``, ``all_words_exact`` (fraction of trials in which every true word
-    is a learned location word), ``true_concept_count`` (fraction with ``n_concepts`` equal to the
-    number of true concepts) and ``mean_concepts``."""
+    is a learned location word), ``fragments`` (mean share of true words learned only as a proper
+    part of the word, see :func:`_fragment_share`), ``true_concept_count`` (fraction with
+    ``n_concepts`` equal to the number of true concepts) and ``mean_concepts``."""
     records = []
     for (method, j), group in df.groupby(["method", "n_candidates"], sort=False):
         rows = [row for _, row in group.iterrows()]
         records.append({"method": method, "n_candidates": int(j), "trials": len(rows),
                         "all_words_exact": float(np.mean([_all_exact(r) for r in rows])),
+                        "fragments": float(np.mean([_fragment_share(r) for r in rows])),
                         "true_concept_count": float(np.mean([r["n_concepts"] == len(r["true_concepts"])
                                                              for r in rows])),
                         "mean_concepts": float(np.mean([r["n_concepts"] for r in rows]))})

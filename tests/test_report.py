@@ -148,6 +148,9 @@ def test_table10_fractions(df):
     fractions = rp.learning_fractions(df).set_index(["method", "n_candidates"])
     assert fractions.loc[("rescam", 3), "all_words_exact"] == pytest.approx(4 / 6)
     assert fractions.loc[("rescam", 5), "all_words_exact"] == 1.0
+    # 'gi' is a proper part of 'migi': one of four words in two of six trials
+    assert fractions.loc[("rescam", 3), "fragments"] == pytest.approx(2 * 0.25 / 6)
+    assert fractions.loc[("rescam", 5), "fragments"] == 0.0
     assert (fractions["true_concept_count"] == 1.0).all()
     matches = rp.word_matches(df).set_index(["method", "n_candidates", "word"])
     assert matches.loc[("rescam", 3, "migi"), "exact"] == pytest.approx(4 / 6)
