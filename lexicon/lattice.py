@@ -173,17 +173,11 @@ class Lattice:
         alpha = np.full(self.n_nodes, -np.inf)
         alpha[self.start] = 0.0
         inc = self.in_arcs()
-        for v in self._topo_or_compute():
+        for v in self._topo:
             if inc[v] and v != self.start:
                 arcs = np.asarray(inc[v])
                 alpha[v] = _logsumexp(alpha[self.src[arcs]] + w[arcs])
         return alpha
-
-    def _topo_or_compute(self) -> np.ndarray:
-        try:
-            return self._topo
-        except AttributeError:           # during __post_init__
-            return self._topological_order()
 
     def backward(self, acoustic_scale: float = 1.0, lm_scale: float = 1.0) -> np.ndarray:
         """beta[v] = log sum over paths v -> end of the path score."""
