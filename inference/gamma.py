@@ -2,8 +2,8 @@
 
 Why our own: on CPU, ``jax.random.gamma`` lowers to a ``lax.map`` over the elements, i.e. a
 sequential loop with one rejection sampler per element. A ReSCAM sweep draws S x V + V + 1 gammas
-per list (phi, psi and lam, eqs. 3-4 and 11-12), and with 10 lists that loop was about 80 % of the
-kernel's time (``benchmarks/bench_gamma.py``). Here every element proposes ``rounds`` candidates at
+per list (phi, psi and lam, eqs. 3-4 and 11-12), and with 10 lists that loop was about three
+quarters of the kernel's time (``benchmarks/bench_gamma.py``). Here every element proposes ``rounds`` candidates at
 once; the first accepted one is kept, and a ``while_loop`` proposes again, for the whole array,
 only while some element has accepted none of them. The result is an exact Gamma(a) draw whatever
 ``rounds`` is; ``rounds`` only sets how rarely the loop runs (acceptance is >= 0.95 per
@@ -32,7 +32,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-__all__ = ["log_gamma", "gamma", "dirichlet_from_log_gamma"]
+__all__ = ["log_gamma", "dirichlet_from_log_gamma"]
 
 
 def _propose(key, d, c, shape):
@@ -79,11 +79,6 @@ def log_gamma(key, a, rounds: int = 4):
     u = jax.random.uniform(k_boost, a.shape, a.dtype, minval=jnp.finfo(a.dtype).tiny)
     out = jnp.where(boost, out + jnp.log(u) / a, out)
     return jnp.where(valid, out, jnp.where(a_in == 0, -jnp.inf, jnp.nan))
-
-
-def gamma(key, a, rounds: int = 4):
-    """Gamma(a, 1) draws (may underflow to 0 for small a in float32; prefer :func:`log_gamma`)."""
-    return jnp.exp(log_gamma(key, a, rounds))
 
 
 def dirichlet_from_log_gamma(log_g, axis: int = -1):
