@@ -29,6 +29,9 @@ Parts:
     segmentation (alignment rule: ``rescam.evaluation.segmentation``), mean and range over the
     lists; for mae / ushiro / migi / hidari the number of lists whose lexicon has an entry with
     PAR >= 0.8, and the mean best PAR.
+(d) Warm start after re-recognition with a word 3-gram.
+(e) The spelling-model memo of ``ffbs.unigram_probs`` against G0 computed per segment
+    (``ffbs.forward``), on the same state in the same run (``--parts e``).
 """
 
 from __future__ import annotations
@@ -252,20 +255,73 @@ def part_d(args) -> str:
               f"after **{within}** sweep(s).\n")
 
 
+def part_e(args) -> str:
+    """The spelling-model memo of ``ffbs.unigram_probs``: forward passes over the 76 utterances
+    with G0 computed per segment (``ffbs.forward``, the baseline) and memoised per unit pair
+    (``unigram_probs`` + ``forward_given_p1``, what a sweep runs), on one state, in one run."""
+    from rescam.lexicon import ffbs
+
+    names, phons, _ = corpus(1)
+    syl = syllable_lattices(names, phons, 0.2, 1.5)
+    seg = Segmenter(UNITS, SegmenterSettings(), n_chains=1, seed=SEGMENTER_SEED)
+    seg.set_corpus(syl)
+    seg.run(args.memo_warm)
+    st, c = seg.chains[0].state, seg.corpus
+    memo = ffbs.unit_memo(st)
+    alpha, p1 = np.empty(c.max_segments()), np.empty(c.max_segments())
+    alpha2, p2 = np.empty(c.max_segments()), np.empty(c.max_segments())
+
+    def utt(n):
+        s0, s1, v0, v1 = c.seg_off[n], c.seg_off[n + 1], c.node_off[n], c.node_off[n + 1]
+        return (int(c.n_nodes[n]), c.seg_word[s0:s1], c.seg_ac[s0:s1], c.out_ptr[v0 + n:v1 + n + 1],
+                c.in_ptr[v0 + n:v1 + n + 1], c.in_idx[s0:s1], s1 - s0, c.seg_start[s0:s1])
+
+    parts = [utt(n) for n in range(c.n_utterances)]
+
+    def per_segment():
+        return [ffbs.forward(st, nn, ss, w, ac, op, ip, ii, 1.0, alpha[:m], p1[:m])
+                for nn, w, ac, op, ip, ii, m, ss in parts]
+
+    def memoised():
+        out = []
+        for nn, w, ac, op, ip, ii, m, _ in parts:
+            ffbs.unigram_probs(st, w, p2[:m], *memo)
+            out.append(ffbs.forward_given_p1(st, nn, w, ac, op, ip, ii, 1.0, alpha2[:m], p2[:m]))
+        return out
+
+    same = per_segment() == memoised()
+    times = {}
+    for name, fn in (("per segment (ffbs.forward)", per_segment), ("memoised (unigram_probs)", memoised)):
+        reps = []
+        for _ in range(args.memo_reps):
+            t0 = time.perf_counter()
+            fn()
+            reps.append(time.perf_counter() - t0)
+        times[name] = float(np.median(reps))
+    base = times["per segment (ffbs.forward)"]
+    rows = [[k, f"{1000 * v:.2f}", f"{v / base:.2f}"] for k, v in times.items()]
+    return (f"### (e) Spelling-model memo (76 utterances, PER 0.2, density 1.5, state after {args.memo_warm} "
+            f"sweeps)\n\nForward passes over every utterance, median of {args.memo_reps} in one run.\n\n"
+            + table(["G0 of each segment's word", "ms per pass over the corpus", "ratio"], rows)
+            + f"\n\nSame log Z for every utterance, bit for bit: **{'yes' if same else 'NO'}**.\n")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small sizes (smoke test)")
-    ap.add_argument("--parts", default="a,b,c,d")
+    ap.add_argument("--parts", default="a,b,c,d,e")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
     if args.quick:
         args.ref_sweeps, args.numba_sweeps = 1, 3
         args.copies, args.densities, args.scale_sweeps = (1,), (1.0, 2.5), 2
         args.pers, args.lists, args.quality_sweeps = (0.0, 0.2), 3, 5
+        args.memo_warm, args.memo_reps = 2, 3
     else:
         args.ref_sweeps, args.numba_sweeps = 2, 10
         args.copies, args.densities, args.scale_sweeps = (1, 10), (1.0, 1.5, 2.5), 3
         args.pers, args.lists, args.quality_sweeps = (0.0, 0.1, 0.2, 0.3), 10, 100
+        args.memo_warm, args.memo_reps = 20, 21
     out = args.out or Path(__file__).parent / "results" / ("segment-quick.md" if args.quick else "segment.md")
     parts = [p.strip() for p in args.parts.split(",")]
     head = (f"## Lattice word segmentation benchmark{' (--quick)' if args.quick else ''}\n\n"
@@ -277,7 +333,7 @@ def main(argv=None) -> int:
             f"recognizer seed {RECOGNIZER_SEED}, segmenter seed {SEGMENTER_SEED}.\n")
     sections = [head]
     print(head, flush=True)
-    for p, fn in (("a", part_a), ("b", part_b), ("c", part_c), ("d", part_d)):
+    for p, fn in (("a", part_a), ("b", part_b), ("c", part_c), ("d", part_d), ("e", part_e)):
         if p in parts:
             log(f"part ({p}) ...")
             sec = fn(args)

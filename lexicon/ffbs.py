@@ -27,8 +27,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from rescam.lexicon.pitman_yor import (BOS, EMPTY, EOS, add_bigram, base_word, find_entry, p_bigram, p_unigram,
-                                       remove_bigram)
+from rescam.lexicon.pitman_yor import (BOS, EMPTY, EOS, add_bigram, base_word, find_entry, log_poisson, p_bigram,
+                                       p_unigram, p_unit, remove_bigram)
 
 
 @njit(cache=True)
@@ -68,20 +68,70 @@ def _a_raw(st, h, w):
     return st.e_c[e] - st.d[0] * st.e_t[e]
 
 
+def unit_memo(st):
+    """Scratch for :func:`unigram_probs`: (memo of p(u | prev) [(U + 1) * U], its stamps with the
+    current stamp in the last slot, Poisson length terms [8])."""
+    U = len(st.u_c)
+    return np.empty((U + 1) * U), np.zeros((U + 1) * U + 1, np.int64), np.empty(8)
+
+
+@njit(cache=True)
+def unigram_probs(st, seg_word, p1, memo, stamp, pois):
+    """p1[s] = p(w_s) of every segment's word, equal bit for bit to
+    ``p_unigram(st, w, base_word(st, w))``.
+
+    The spelling model G0 is ~3/4 of a forward pass when computed per segment: an utterance has
+    ~1,200 segments, nearly all of distinct words, but they are spelled from few unit pairs.
+    Within one utterance the counts are fixed, so p(u | prev) is computed once per pair (memo
+    entries stamped with the call) and the Poisson length term once per length; the products
+    are taken in the order ``base_word`` takes them, so the values are identical.
+    """
+    U = len(st.u_c)
+    stamp[-1] += 1
+    cur = stamp[-1]
+    g = 1.0 - st.length[1]
+    for k in range(len(pois)):
+        pois[k] = g * np.exp(log_poisson(k, st.length[0]))
+    for s in range(len(seg_word)):
+        w = seg_word[s]
+        if w == EOS:
+            p1[s] = p_unigram(st, w, base_word(st, w))
+            continue
+        a, b = st.w_off[w], st.w_off[w + 1]
+        k = b - a - 1
+        g0 = pois[k] if k < len(pois) else g * np.exp(log_poisson(k, st.length[0]))
+        prev = U
+        for j in range(a, b):
+            u = st.w_units[j]
+            i = prev * U + u
+            if stamp[i] != cur:
+                memo[i] = p_unit(st, prev, u)
+                stamp[i] = cur
+            g0 *= memo[i]
+            prev = u
+        p1[s] = p_unigram(st, w, g0)
+
+
 @njit(cache=True)
 def forward(st, n_nodes, seg_start, seg_word, seg_ac, out_ptr, in_ptr, in_idx, inv_temp, alpha, p1):
     """Fill alpha[s] for the utterance's segments (indices local to the utterance); return log Z.
 
     ``out_ptr[u]:out_ptr[u+1]`` are the segments starting at node u (segments are sorted by
     start), ``in_idx[in_ptr[v]:in_ptr[v+1]]`` those ending at v.  ``p1[s]`` receives the
-    unigram probability of segment s's word (reused by the backward pass).  The bigram
-    probability is split as A_hw + B_h p1(w) (Pitman-Yor predictive) so that the B part is
-    summed once per node and only contexts with customers need a count look-up.
+    unigram probability of segment s's word (reused by the backward pass).
     """
-    n_seg = len(seg_word)
-    for s in range(n_seg):
+    for s in range(len(seg_word)):
         w = seg_word[s]
         p1[s] = p_unigram(st, w, base_word(st, w))
+    return forward_given_p1(st, n_nodes, seg_word, seg_ac, out_ptr, in_ptr, in_idx, inv_temp, alpha, p1)
+
+
+@njit(cache=True)
+def forward_given_p1(st, n_nodes, seg_word, seg_ac, out_ptr, in_ptr, in_idx, inv_temp, alpha, p1):
+    """:func:`forward` with ``p1`` already filled.  The bigram probability is split as
+    A_hw + B_h p1(w) (Pitman-Yor predictive) so that the B part is summed once per node and only
+    contexts with customers need a count look-up.
+    """
     max_in = 1
     for v in range(n_nodes):
         if in_ptr[v + 1] - in_ptr[v] > max_in:
@@ -223,12 +273,12 @@ def add_path(st, words, n):
 
 @njit(cache=True)
 def sweep(st, order, n_nodes, seg_off, node_off, seg_start, seg_word, seg_ac, out_ptr, in_ptr, in_idx,
-          path_seg, path_words, path_len, inv_temp, scratch_alpha, scratch_p1, scratch_w):
+          path_seg, path_words, path_len, inv_temp, scratch_alpha, scratch_p1, scratch_w, memo, stamp, pois):
     """One blocked-Gibbs sweep over the utterances in ``order``; returns the summed log Z.
 
     Per utterance n: remove its current words (``path_len[n] = 0`` means none yet), run the
     forward pass, sample a path, add its words back.  ``path_seg`` stores the chosen segments'
-    global indices, ``path_words`` their word ids.
+    global indices, ``path_words`` their word ids.  ``memo, stamp, pois`` come from :func:`unit_memo`.
     """
     total = 0.0
     for n in order:
@@ -242,8 +292,8 @@ def sweep(st, order, n_nodes, seg_off, node_off, seg_start, seg_word, seg_ac, ou
         ip = in_ptr[v0 + n: v1 + n + 1]
         alpha = scratch_alpha[: s1 - s0]
         p1 = scratch_p1[: s1 - s0]
-        total += forward(st, nn, seg_start[s0:s1], seg_word[s0:s1], seg_ac[s0:s1], op, ip, in_idx[s0:s1],
-                         inv_temp, alpha, p1)
+        unigram_probs(st, seg_word[s0:s1], p1, memo, stamp, pois)
+        total += forward_given_p1(st, nn, seg_word[s0:s1], seg_ac[s0:s1], op, ip, in_idx[s0:s1], inv_temp, alpha, p1)
         m = backward_sample(st, nn, seg_start[s0:s1], seg_word[s0:s1], ip, in_idx[s0:s1], inv_temp,
                             alpha, p1, path_seg[n], scratch_w)
         for i in range(m):

@@ -197,6 +197,7 @@ class Segmenter:
         scratch_a = np.empty(c.max_segments())
         scratch_p = np.empty(c.max_segments())
         scratch_w = np.empty(max(c.max_in_degree(), 1))
+        memo = ffbs.unit_memo(self.chains[0].state)
         bar = None
         if progress:
             from tqdm import tqdm
@@ -204,14 +205,14 @@ class Segmenter:
         out = np.zeros((self.n_chains, sweeps))
         for k, ch in enumerate(self.chains):
             for i in range(sweeps):
-                out[k, i] = self._sweep(ch, scratch_a, scratch_p, scratch_w)
+                out[k, i] = self._sweep(ch, scratch_a, scratch_p, scratch_w, memo)
                 if bar is not None:
                     bar.update(1)
         if bar is not None:
             bar.close()
         return out
 
-    def _sweep(self, ch: _Chain, sa, sp, sw) -> float:
+    def _sweep(self, ch: _Chain, sa, sp, sw, memo) -> float:
         c = self.corpus
         self._ensure_capacity(ch)
         pitman_yor.seed_numba(int(ch.rng.integers(2**31 - 1)))
@@ -219,7 +220,7 @@ class Segmenter:
         inv_temp = 1.0 / self._temperature(ch.sweeps_done)
         log_z = ffbs.sweep(ch.state, order, c.n_nodes, c.seg_off, c.node_off, c.seg_start, c.seg_word,
                            c.seg_ac, c.out_ptr, c.in_ptr, c.in_idx, ch.path_seg, ch.path_words,
-                           ch.path_len, inv_temp, sa, sp, sw)
+                           ch.path_len, inv_temp, sa, sp, sw, *memo)
         if self.settings.type_moves > 0:
             # split/merge of whole word types: moves that one-utterance blocks cannot make
             type_move_sweep(ch.state, c, ch.path_seg, ch.path_words, ch.path_len,

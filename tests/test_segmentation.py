@@ -362,6 +362,30 @@ def test_numba_and_reference_log_z_agree_on_identical_counts():
             _forward(st, seg.corpus, n)[0], rel=1e-12)
 
 
+def test_memoised_unigram_probs_equal_the_per_segment_ones_bit_for_bit():
+    # the sweep uses unigram_probs + forward_given_p1; the draws stay those of forward() only if the
+    # values are identical, not merely close.  max_units=10 reaches words longer than the Poisson
+    # table (9 units and more), and resampled hyperparameters move the length mean off its start.
+    lats = _phoneme_lattices(10)
+    seg = Segmenter(JULIUS_PHONEMES, SegmenterSettings(max_units=10, resample_hyper=True), n_chains=1, seed=2)
+    seg.set_corpus(lats)
+    seg.run(3)
+    st, c = seg.chains[0].state, seg.corpus
+    memo, stamp, pois = ffbs.unit_memo(st)
+    assert np.diff(st.w_off)[c.seg_word].max() > len(pois)      # the fallback branch is reached
+    for n in range(c.n_utterances):
+        lz, alpha, p1 = _forward(st, c, n)
+        u = _slices(c, n)
+        p1_memo = np.full_like(p1, np.nan)
+        ffbs.unigram_probs(st, u["seg_word"], p1_memo, memo, stamp, pois)
+        np.testing.assert_array_equal(p1_memo, p1)
+        alpha2 = np.full_like(alpha, np.nan)
+        lz2 = ffbs.forward_given_p1(st, u["n_nodes"], u["seg_word"], u["seg_ac"], u["out_ptr"], u["in_ptr"],
+                                    u["in_idx"], 1.0, alpha2, p1_memo)
+        assert lz2 == lz
+        np.testing.assert_array_equal(alpha2, alpha)
+
+
 def test_reference_follows_numba_chain_draw_for_draw():
     lats = _phoneme_lattices(8)
     s = SegmenterSettings(max_units=6, resample_hyper=False, anneal_sweeps=2, type_moves=0)
