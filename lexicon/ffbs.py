@@ -20,6 +20,10 @@ segment in proportion to ``alpha[s] p(EOS | w(s))`` and each predecessor in prop
 
 As in NPYLM (Mochihashi et al. 2009) and latticelm, the words inside the utterance being
 sampled do not see each other's counts during the forward pass.
+
+A sweep fills the unigram probabilities ``p1`` of an utterance's segments with
+:func:`unigram_probs`, which memoises the spelling model per unit pair and gives the same values
+as :func:`forward`'s per-segment loop, bit for bit (so the same draws), in about half the time.
 """
 
 from __future__ import annotations
