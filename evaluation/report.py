@@ -363,11 +363,24 @@ def _fragment_share(row) -> float:
     return float(np.mean([w not in learned and any(v in w for v in learned) for w in words]))
 
 
+#: Share of the scenes a concept must hold to count in ``major_concept_count``: small extra
+#: concepts of a few scenes (carrier fragments, misrecognitions) are common, and this says whether
+#: the rest of the partition has the true number of concepts.
+MAJOR_SHARE = 0.05
+
+
+def _major_concepts(row) -> int:
+    sizes = np.asarray(row["concept_sizes"], float)
+    return int(np.sum(sizes >= MAJOR_SHARE * sizes.sum()))
+
+
 def learning_fractions(df: pd.DataFrame) -> pd.DataFrame:
     """Per method x J: ``trials``, ``all_words_exact`` (fraction of trials in which every true word
     is a learned location word), ``fragments`` (mean share of true words learned only as a proper
     part of the word, see :func:`_fragment_share`), ``true_concept_count`` (fraction with
-    ``n_concepts`` equal to the number of true concepts) and ``mean_concepts``."""
+    ``n_concepts`` equal to the number of true concepts), ``major_concept_count`` (the same with
+    only the concepts holding at least :data:`MAJOR_SHARE` of the scenes counted) and
+    ``mean_concepts``."""
     records = []
     for (method, j), group in df.groupby(["method", "n_candidates"], sort=False):
         rows = [row for _, row in group.iterrows()]
@@ -376,6 +389,8 @@ def learning_fractions(df: pd.DataFrame) -> pd.DataFrame:
                         "fragments": float(np.mean([_fragment_share(r) for r in rows])),
                         "true_concept_count": float(np.mean([r["n_concepts"] == len(r["true_concepts"])
                                                              for r in rows])),
+                        "major_concept_count": float(np.mean([_major_concepts(r) == len(r["true_concepts"])
+                                                              for r in rows])),
                         "mean_concepts": float(np.mean([r["n_concepts"] for r in rows]))})
     return pd.DataFrame(records)
 
@@ -609,7 +624,8 @@ def write_report(directory, out=None, trial: str | None = None) -> Path:
         "## Tukey's HSD per metric and J (also tukey.csv)\n", _tukey_md(df, tukey),
         f"## Table 10: learned words of {method_label(row['method'])}, J = {row['n_candidates']}, "
         f"trial {row['trial']}\n", _md(best_matches(row)),
-        "Fractions of trials: every true word learned exactly; number of concepts = number of true concepts.\n",
+        "Fractions of trials: every true word learned exactly; number of concepts = number of true concepts "
+        f"(major: counting only concepts with at least {MAJOR_SHARE:.0%} of the scenes).\n",
         _md(fractions.rename(columns={"n_candidates": "J"})),
         "Per true word over trials: most common best-matching learned word (fraction of trials with "
         "the exact word, mean PAR of the word).\n", _words_md(df),

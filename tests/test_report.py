@@ -152,6 +152,14 @@ def test_table10_fractions(df):
     assert fractions.loc[("rescam", 3), "fragments"] == pytest.approx(2 * 0.25 / 6)
     assert fractions.loc[("rescam", 5), "fragments"] == 0.0
     assert (fractions["true_concept_count"] == 1.0).all()
+    # one small extra concept: counted by true_concept_count, not by major_concept_count (5 %)
+    extra = df.copy()
+    extra["concept_sizes"] = [[19, 19, 19, 16, 3]] * len(df)
+    extra["n_concepts"] = 5
+    fr = rp.learning_fractions(extra)
+    assert (fr["true_concept_count"] == 0.0).all() and (fr["major_concept_count"] == 1.0).all()
+    extra["concept_sizes"] = [[19, 19, 19, 15, 4]] * len(df)    # 4 of 76 scenes is over 5 %
+    assert (rp.learning_fractions(extra)["major_concept_count"] == 0.0).all()
     matches = rp.word_matches(df).set_index(["method", "n_candidates", "word"])
     assert matches.loc[("rescam", 3, "migi"), "exact"] == pytest.approx(4 / 6)
     assert matches.loc[("rescam", 3, "migi"), "best"] == "migi"
