@@ -7,7 +7,9 @@ from typing import Optional
 
 import typer
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
+# rich_markup_mode=None: help texts name TOML tables ("[experiment]", "[[conditions]]"), which rich
+# markup would swallow as tags.
+app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
                   help="ReSCAM: learn relative spatial concepts and their words from utterances.")
 
 # Errors a user can fix: printed as one line, exit code 2, nothing written.

@@ -22,6 +22,14 @@ def test_every_subcommand_has_help(sub):
     assert res.exit_code == 0 and "Usage" in res.output
 
 
+def test_help_keeps_toml_table_names():
+    # Rich markup would read "[experiment]" as a tag and print nothing in its place.
+    res = runner.invoke(app, ["experiment", "--help"], terminal_width=200)
+    assert res.exit_code == 0
+    flat = " ".join(res.output.split())
+    assert "[experiment]" in flat and "[[conditions]]" in flat and "[conditions x]" in flat
+
+
 def good_file(tmp_path, j=3):
     path = tmp_path / "good.json"
     path.write_text(dumps_scenes(simulate_experiment1(j, seed=5, per_concept=3)))
