@@ -62,8 +62,11 @@ def claims(tests: pd.DataFrame, df: pd.DataFrame) -> pd.DataFrame:
     for method in (A, B):
         ref = df[df["method"] == method].groupby("n_candidates")["reference_accuracy"].mean()
         if len(js) >= 2 and js[0] in ref and js[-1] in ref:
-            records.append({"claim": f"reference accuracy of {method}: J={js[0]} -> J={js[-1]}",
-                            "J": f"{ref[js[0]]:.3f} -> {ref[js[-1]]:.3f}", "holds (mean)": None,
+            # Not a yes/no claim: the paper says ReSCAM+O's falls "much less", so both means go in
+            # the result column and the reader compares the two methods' rows.
+            records.append({"claim": f"reference accuracy of {method} falls with J", "J": f"{js[0]} -> {js[-1]}",
+                            "holds (mean)": f"{ref[js[0]]:.3f} -> {ref[js[-1]]:.3f} "
+                                            f"({ref[js[-1]] - ref[js[0]]:+.3f})",
                             "p": None, "p < 0.05": None})
     return pd.DataFrame(records)
 

@@ -51,6 +51,10 @@ def test_t_tests_equal_scipy(grid):
             assert tests.loc[(j, metric), "diff"] == pytest.approx(b.mean() - a.mean())
     claims = e2.claims(e2.t_tests(df), df)
     assert set(claims["J"].astype(str)) >= {"10"} and bool(claims.iloc[0]["holds (mean)"])
+    fall = claims.set_index("claim").loc["reference accuracy of rescam falls with J"]
+    ref = df[df.method == "rescam"].groupby("n_candidates")["reference_accuracy"].mean()
+    assert fall["J"] == "3 -> 10"
+    assert fall["holds (mean)"] == f"{ref[3]:.3f} -> {ref[10]:.3f} ({ref[10] - ref[3]:+.3f})"
 
 
 def test_table12_and_success(grid):
