@@ -34,7 +34,7 @@ from rescam.models.rescam import Hyper
 
 from .conditionals import TINY, Data, _dirichlet, crp_gibbs, log_reference_table, nu_collapsed_mh
 
-__all__ = ["DataO", "log_object_table", "log_word_pair_table", "object_word_mask", "draw_object_parameters",
+__all__ = ["DataO", "log_object_table", "log_word_pair_table", "log_word_marginal", "object_word_mask", "draw_object_parameters",
            "draw_scene_latents", "update_discrete_o", "object_words"]
 
 
@@ -77,19 +77,52 @@ def _pair_mask(word_mask):
     return jnp.where(alone, real & eye, real & ~eye)
 
 
-def log_word_pair_table(data: DataO, phi, phi_o, psi):
-    """log p(w_n, z^R_n = i, z^O_n = i' | C^R_n = s, C^O_n = k) of eqs. (13), (20)-(23), up to the
-    constant prod_i psi(w_ni) -> [N, T, T, S, K]."""
-    w = data.words
+def _word_factors(data: DataO, phi, phi_o, psi):
+    """The two factors of the word term of eqs. (13), (20)-(21), each over psi (the constant
+    prod_i psi(w_ni) cancels in every conditional): a = log phi_s(w_ni) - log psi(w_ni) [N, T, S]
+    and b = log phi^O_k(w_ni) - log psi(w_ni) [N, T, K]; -inf at padded positions. Also
+    log p(z^R, z^O) of eq. (23), uniform over the admissible pairs -> [N]."""
+    w, real = data.words, data.word_mask
     log_psi = jnp.log(jnp.maximum(psi, TINY))[w]                      # [N, T]
     a = jnp.log(jnp.maximum(phi, TINY)).T[w] - log_psi[..., None]       # [N, T, S]
     b = jnp.log(jnp.maximum(phi_o, TINY)).T[w] - log_psi[..., None]     # [N, T, K]
-    pairs = _pair_mask(data.word_mask)
-    distinct = ~jnp.eye(w.shape[1], dtype=bool)
-    log_prior = -jnp.log(jnp.sum(pairs, axis=(1, 2)).astype(jnp.float32))  # uniform over the pairs
+    a = jnp.where(real[..., None], a, -jnp.inf)
+    b = jnp.where(real[..., None], b, -jnp.inf)
+    m = jnp.sum(real, axis=1).astype(jnp.float32)
+    log_prior = -jnp.log(jnp.where(m == 1, 1.0, m * (m - 1)))
+    return a, b, log_prior
+
+
+def log_word_pair_table(data: DataO, phi, phi_o, psi):
+    """log p(w_n, z^R_n = i, z^O_n = i' | C^R_n = s, C^O_n = k) of eqs. (13), (20)-(23), up to the
+    constant prod_i psi(w_ni) -> [N, T, T, S, K]. The sampler never builds this table (it is T
+    times larger than what it needs, :func:`log_word_marginal`); it is the reference the tests
+    compare against."""
+    a, b, log_prior = _word_factors(data, phi, phi_o, psi)
+    distinct = ~jnp.eye(data.words.shape[1], dtype=bool)
     table = (a[:, :, None, :, None] + jnp.where(distinct[None, :, :, None, None], b[:, None, :, None, :], 0.0)
              + log_prior[:, None, None, None, None])
-    return jnp.where(pairs[..., None, None], table, -jnp.inf)
+    return jnp.where(_pair_mask(data.word_mask)[..., None, None], table, -jnp.inf)
+
+
+def _leave_one_out_lse(b):
+    """logsumexp over every position but i, for each i, along axis 1: [N, T, K] -> [N, T, K].
+    Dense over the T x T off-diagonal (T <= 24) rather than a prefix/suffix cumulative
+    logsumexp, which XLA lowers to a slower loop on CPU; never a subtraction in exp space,
+    which loses the value where one term dominates."""
+    off = ~jnp.eye(b.shape[1], dtype=bool)
+    return jax.nn.logsumexp(jnp.where(off[None, :, :, None], b[:, None, :, :], -jnp.inf), axis=2)
+
+
+def log_word_marginal(a, b, log_prior, word_mask):
+    """log sum over (z^R, z^O) of the pair table -> [N, S, K], in O(T) per scene instead of O(T^2):
+    sum_{i != i'} e^{a_i + b_i'} = sum_i e^{a_i} sum_{i' != i} e^{b_i'}; a one-word utterance
+    (z^O = z^R, no object word) contributes e^{a_i} alone."""
+    pair = jax.nn.logsumexp(a[:, :, :, None] + _leave_one_out_lse(b)[:, :, None, :], axis=1,
+                            where=word_mask[:, :, None, None])
+    alone = jax.nn.logsumexp(a, axis=1, where=word_mask[:, :, None])[:, :, None]
+    one = (jnp.sum(word_mask, axis=1) == 1)[:, None, None]
+    return jnp.where(one, alone, pair) + log_prior[:, None, None]
 
 
 def object_word_mask(data: DataO, z, z_o) -> DataO:
@@ -126,7 +159,9 @@ def draw_object_parameters(key, data: DataO, sites: dict, hyper: Hyper) -> dict:
 class _Tables(NamedTuple):
     ref: jax.Array      # [N, J, S]   log p(x_n, pi_n = j | C^R_n = s)
     obj: jax.Array      # [N, J, K]   log nu^O_k + log omega_k(O_nj)
-    words: jax.Array    # [N, T, T, S, K]
+    a: jax.Array        # [N, T, S]   location-word factor (_word_factors)
+    b: jax.Array        # [N, T, K]   object-word factor
+    log_prior: jax.Array  # [N]       log p(z^R, z^O), eq. (23)
     words_sum: jax.Array  # [N, S, K]  the word positions summed out
 
 
@@ -135,8 +170,8 @@ def _tables(data: DataO, sites: dict, hyper: Hyper, object_table=None) -> _Table
     if object_table is None:
         object_table = log_object_table(data, omega_matrix(sites, hyper))
     obj = object_table + jnp.log(jnp.maximum(sites["nu_O"], TINY))
-    words = log_word_pair_table(data, sites["phi"], sites["phi_O"], sites["psi"])
-    return _Tables(ref, obj, words, logsumexp(words, axis=(1, 2)))
+    a, b, log_prior = _word_factors(data, sites["phi"], sites["phi_O"], sites["psi"])
+    return _Tables(ref, obj, a, b, log_prior, log_word_marginal(a, b, log_prior, data.word_mask))
 
 
 def _concept_marginal(t: _Tables):
@@ -156,10 +191,15 @@ def draw_reference_and_category(key, t: _Tables, c):
     return (flat // k).astype(jnp.int32), (flat % k).astype(jnp.int32)
 
 
-def draw_word_positions(key, t: _Tables, c, c_o):
-    """(z^R_n, z^O_n) | C^R_n, C^O_n jointly (eq. 23)."""
-    n, tt = t.words.shape[:2]
-    table = t.words[jnp.arange(n), :, :, c, c_o].reshape(n, -1)               # [N, T * T]
+def draw_word_positions(key, t: _Tables, c, c_o, word_mask):
+    """(z^R_n, z^O_n) | C^R_n, C^O_n jointly (eq. 23): the pair table of the drawn concept and
+    category only, [N, T, T]."""
+    n, tt = t.a.shape[:2]
+    a = jnp.take_along_axis(t.a, c[:, None, None], axis=2)[..., 0]            # [N, T]
+    b = jnp.take_along_axis(t.b, c_o[:, None, None], axis=2)[..., 0]          # [N, T]
+    distinct = ~jnp.eye(tt, dtype=bool)
+    table = a[:, :, None] + jnp.where(distinct, b[:, None, :], 0.0)
+    table = jnp.where(_pair_mask(word_mask), table, -jnp.inf).reshape(n, -1)  # [N, T * T]
     flat = inverse_cdf_categorical(jax.random.uniform(key, (n,)), table)
     return (flat // tt).astype(jnp.int32), (flat % tt).astype(jnp.int32)
 
@@ -171,7 +211,7 @@ def draw_scene_latents(key, data: DataO, sites: dict, hyper: Hyper, object_table
     t = _tables(data, sites, hyper, object_table)
     c = crp_gibbs(k1, sites["C"], _concept_marginal(t), hyper.partition_prior(data.words.shape[0]))
     pi, c_o = draw_reference_and_category(k2, t, c)
-    z, z_o = draw_word_positions(k3, t, c, c_o)
+    z, z_o = draw_word_positions(k3, t, c, c_o, data.word_mask)
     return dict(sites, C=c, pi=pi, C_O=c_o, z=z, z_O=z_o)
 
 

@@ -127,3 +127,34 @@ def test_enumeration_test_has_power(fitted):
     for change in ({"nu_O": params["nu_O"][::-1]}, {"phi_O": params["phi_O"][::-1]}):
         _, q = _exact(data, dict(params, **change), hyper)
         assert _tv(counts, q) > tol, change
+
+
+def test_word_marginal_matches_pair_table():
+    """The sampler's O(T) sum over (z^R, z^O) (log_word_marginal) against logsumexp of the full
+    pair table of eqs. (20)-(23), on utterances of 1, 2, 3 and 6 words in a padded [N, 6] array,
+    one of them with a single pair ~70 nats above every other (a sum in float32 exp space,
+    shifted by each factor's own maximum, can underflow there). Tolerance: float32 rounding of a
+    logsumexp over at most 30 terms of size ~100 (1e-4 absolute)."""
+    from jax.scipy.special import logsumexp
+
+    from rescam.inference.conditionals_o import _word_factors, log_word_marginal, log_word_pair_table
+
+    rng = np.random.default_rng(3)
+    lens, t, v = np.array([1, 2, 3, 6, 6]), 6, 7
+    mask = np.arange(t)[None] < lens[:, None]
+    w = rng.integers(0, v, (len(lens), t)) * mask
+    data = DataO(None, None, None, jnp.asarray(w, jnp.int32), jnp.asarray(mask), None)
+    phi = np.asarray(rng.dirichlet(np.ones(v), 3), np.float32)
+    phi_o = np.asarray(rng.dirichlet(np.ones(v), 2), np.float32)
+    psi = np.full(v, 1.0 / v, np.float32)
+    w[4] = [0, 1, 2, 2, 2, 2]                 # scene 4: word 0 only under phi, word 1 only under phi_O
+    phi[:, 0], phi_o[:, 1] = 1.0, 1.0
+    phi[:, 1:], phi_o[:, [0, 2]] = 1e-30, 1e-30
+    data = data._replace(words=jnp.asarray(w, jnp.int32))
+    args = (jnp.asarray(phi), jnp.asarray(phi_o), jnp.asarray(psi))
+    want = np.asarray(logsumexp(log_word_pair_table(data, *args), axis=(1, 2)))
+    got = np.asarray(log_word_marginal(*_word_factors(data, *args), data.word_mask))
+    assert np.all(np.isfinite(got)) and got.shape == (5, 3, 2)
+    np.testing.assert_allclose(got, want, atol=1e-4, rtol=0)
+    # scene 4: the pair (0, 1) alone, log(7 * 7 / 30) with 30 ordered pairs; the others are ~1e-30
+    np.testing.assert_allclose(got[4], np.log(49 / 30), atol=1e-4)
