@@ -34,8 +34,8 @@ from rescam.models.rescam import Hyper
 
 from .conditionals import TINY, Data, _dirichlet, crp_gibbs, log_reference_table, nu_collapsed_mh
 
-__all__ = ["DataO", "log_object_table", "log_word_pair_table", "log_word_marginal", "object_word_mask", "draw_object_parameters",
-           "draw_scene_latents", "update_discrete_o", "object_words"]
+__all__ = ["DataO", "log_object_table", "log_word_pair_table", "log_word_marginal", "object_word_mask",
+           "draw_object_parameters", "draw_scene_latents", "update_discrete_o", "object_words"]
 
 
 class DataO(NamedTuple):
@@ -161,7 +161,6 @@ class _Tables(NamedTuple):
     obj: jax.Array      # [N, J, K]   log nu^O_k + log omega_k(O_nj)
     a: jax.Array        # [N, T, S]   location-word factor (_word_factors)
     b: jax.Array        # [N, T, K]   object-word factor
-    log_prior: jax.Array  # [N]       log p(z^R, z^O), eq. (23)
     words_sum: jax.Array  # [N, S, K]  the word positions summed out
 
 
@@ -171,7 +170,7 @@ def _tables(data: DataO, sites: dict, hyper: Hyper, object_table=None) -> _Table
         object_table = log_object_table(data, omega_matrix(sites, hyper))
     obj = object_table + jnp.log(jnp.maximum(sites["nu_O"], TINY))
     a, b, log_prior = _word_factors(data, sites["phi"], sites["phi_O"], sites["psi"])
-    return _Tables(ref, obj, a, b, log_prior, log_word_marginal(a, b, log_prior, data.word_mask))
+    return _Tables(ref, obj, a, b, log_word_marginal(a, b, log_prior, data.word_mask))
 
 
 def _concept_marginal(t: _Tables):
