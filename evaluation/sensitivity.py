@@ -9,7 +9,11 @@ repeats methods x J x trials per named condition; each row carries its ``conditi
 * Fig. B1 (``figB1_ari.png``, ``figB1_par.png``): the mean (error bars = sd) against the distance
   mean, one line per run length (burn-in + iterations), when the distance mean varies;
 * the trend Appendix B describes, as numbers: per run length, the mean of each metric over the
-  distances up to ``near`` (default 6 m) and beyond it, and per distance which run length is higher.
+  distances up to ``near`` (default 6 m) and beyond it, and per distance which run length is higher;
+* per condition, the fractions of trials with every location word exact and with the true number
+  of concepts (:func:`conditions_fractions`, the columns of the Experiment I report's Table 10
+  section), when the rows carry the learned words (e.g. ``configs/experiment1_per.toml``, which
+  varies the recognizer's error rate instead of the distance).
 """
 
 from __future__ import annotations
@@ -23,9 +27,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from rescam.evaluation.figures import save_figure  # noqa: E402
-from rescam.evaluation.report import _fmt, _md  # noqa: E402  (report imports this module lazily)
+from rescam.evaluation.report import MAJOR_SHARE, _fmt, _md, learning_fractions  # noqa: E402  (imported lazily)
 
-__all__ = ["has_conditions", "conditions_table", "plot_fig_b1", "trend_table", "write_conditions_report"]
+__all__ = ["has_conditions", "conditions_table", "conditions_fractions", "plot_fig_b1", "trend_table",
+           "write_conditions_report"]
 
 METRICS = {"ari": "ARI", "par": "PAR", "reference_accuracy": "reference accuracy"}
 FIG_B1 = {"ari": "figB1_ari.png", "par": "figB1_par.png"}
@@ -91,6 +96,24 @@ def trend_table(table: pd.DataFrame, near: float = 6.0) -> pd.DataFrame:
     return pd.DataFrame(records)
 
 
+#: Row fields :func:`~rescam.evaluation.report.learning_fractions` reads.
+_WORD_FIELDS = ("location_words", "true_concepts", "concept_sizes", "n_concepts")
+
+
+def conditions_fractions(df: pd.DataFrame) -> pd.DataFrame | None:
+    """Per condition x method x J, :func:`~rescam.evaluation.report.learning_fractions` (every true
+    word exact, fragments, true / major concept count, mean concepts); None when the rows lack the
+    learned words."""
+    if not all(f in df for f in _WORD_FIELDS):
+        return None
+    parts = []
+    for cond, g in df.groupby("condition", sort=True):
+        part = learning_fractions(g.dropna(subset=list(_WORD_FIELDS)))
+        part.insert(0, "condition", cond)
+        parts.append(part)
+    return pd.concat(parts, ignore_index=True)
+
+
 def _summary_md(table: pd.DataFrame) -> str:
     show = table[["condition", "method", "J", "distance_mean", "run_length", "trials"]].copy()
     for metric, name in METRICS.items():
@@ -100,7 +123,8 @@ def _summary_md(table: pd.DataFrame) -> str:
 
 
 def write_conditions_report(directory: Path, df: pd.DataFrame, out: Path, near: float = 6.0) -> Path:
-    """``report.md``, ``conditions.csv`` and Fig. B1 of a conditions grid (module docstring)."""
+    """``report.md``, ``conditions.csv``, ``fractions.csv`` and Fig. B1 of a conditions grid
+    (module docstring)."""
     table = conditions_table(df)
     table.to_csv(out / "conditions.csv", index=False)
     sections = [f"# Conditions report: {directory}\n",
@@ -108,6 +132,13 @@ def write_conditions_report(directory: Path, df: pd.DataFrame, out: Path, near: 
                 f"conditions; methods {', '.join(sorted(df['method'].unique()))}\n",
                 "## Summary (mean ± sd (n) per condition, method and J; also conditions.csv)\n",
                 _summary_md(table)]
+    fractions = conditions_fractions(df)
+    if fractions is not None:
+        fractions.to_csv(out / "fractions.csv", index=False)
+        sections += ["## Learned words and concepts per condition (also fractions.csv)\n",
+                     "Fractions of trials: every true word learned exactly; number of concepts = number "
+                     f"of true concepts (major: only concepts holding at least {MAJOR_SHARE:.0%} of the scenes).\n",
+                     _md(fractions.rename(columns={"n_candidates": "J"}))]
     if table["distance_mean"].nunique() > 1:
         sections.append("## Fig. B1: scores against the mean distance to the reference object\n")
         for metric, name in FIG_B1.items():

@@ -55,3 +55,33 @@ def test_conditions_report_links_fig_b1(grid):
     for name in ("figB1_ari.png", "figB1_par.png", "conditions.csv"):
         assert (path.parent / name).stat().st_size > 0
     assert len(pd.read_csv(path.parent / "conditions.csv")) == 20
+
+
+def test_conditions_report_counts_exact_words_and_concepts_per_condition(tmp_path):
+    """A grid that varies something other than the distance (here the recognizer's PER): per
+    condition, the report gives the fraction of trials with every true word exact and with the
+    true number of concepts, counted from the rows' learned words and concept sizes."""
+    true = [{"word": w, "mean_angle_deg": a, "kappa": 14.0} for w, a in
+            (("mae", 0.0), ("ushiro", 90.0), ("migi", 180.0), ("hidari", 270.0))]
+    learned = {  # condition -> per trial: (location words, concept sizes)
+        "per005": [(["mae", "ushiro", "migi", "hidari"], [19, 19, 19, 19]),
+                   (["hidari", "migi", "ushiro", "mae"], [20, 19, 19, 18])],
+        "per020": [(["mae", "ushiro", "migi", "dari"], [19, 19, 19, 19]),
+                   (["mae", "ushiro", "migi", "hidari", "migi"], [19, 19, 17, 19, 2])],
+    }
+    rows = [{"condition": cond, "method": "rescam", "n_candidates": 3, "trial": t, "seed": t,
+             "distance_mean": 1.0, "num_warmup": 50, "num_samples": 100, "ari": 0.9, "par": 0.9,
+             "reference_accuracy": 0.9, "location_words": words, "concept_sizes": sizes,
+             "n_concepts": len(sizes), "true_concepts": true}
+            for cond, trials in learned.items() for t, (words, sizes) in enumerate(trials)]
+    (tmp_path / "trials.jsonl").write_text("\n".join(json.dumps(r) for r in rows) + "\n")
+    path = write_report(tmp_path)
+    fractions = pd.read_csv(path.parent / "fractions.csv").set_index("condition")
+    assert fractions.loc["per005", "all_words_exact"] == 1.0
+    assert fractions.loc["per020", "all_words_exact"] == 0.5          # 'dari' is not 'hidari'
+    assert fractions.loc["per020", "fragments"] == pytest.approx(0.125)  # 1 of 4 words, 1 of 2 trials
+    assert fractions.loc["per005", "true_concept_count"] == 1.0
+    assert fractions.loc["per020", "true_concept_count"] == 0.5       # the 2-scene extra 'migi'
+    assert fractions.loc["per020", "major_concept_count"] == 1.0      # 2 of 95 scenes < 5 %
+    text = path.read_text()
+    assert "Learned words and concepts per condition" in text and "Fig. B1" not in text
