@@ -341,177 +341,193 @@ def _mh(st, aff, n_aff, path_seg, path_words, path_len, new_seg, new_words, new_
 
 # ---------------------------------------------------------------------------- the moves
 @njit(cache=True)
-def type_move(st, mode, x, y, seg_off, node_off, seg_start, seg_end, seg_word, seg_ac, out_ptr,
-              path_seg, path_words, path_len, tok, act, nact, max_units, inv_temp, force,
-              new_seg, new_words, new_len, aff, opt1, opt2, slots, use_new, info):
-    """One proposal; updates state, paths and token counts ``tok`` in place when accepted.
+def _affix_word(st, w, j, side, seg_off, node_off, seg_start, seg_end, seg_word, out_ptr,
+                path_seg, path_words, path_len, opt1, opt2):
+    """The word id of the suffix (``side`` 0) or prefix (1) of word w cut after unit j, found
+    through the segments of w's first token; -1 when that token cannot be cut there."""
+    for n in range(len(path_len)):
+        if _has_word(path_words, path_len, n, w):
+            for i in range(path_len[n]):
+                if path_words[n, i] == w:
+                    k = _split_options(st, n, path_seg[n, i], j, seg_off, node_off, seg_start, seg_end,
+                                       seg_word, out_ptr, opt1, opt2)
+                    if k == 0:
+                        return -1
+                    return seg_word[opt2[0]] if side == 0 else seg_word[opt1[0]]
+    return -1
 
-    mode SPLIT (0): every token of word x becomes its units [:y] + [y:].
-    mode MERGE (1): every adjacent pair of the bigram type (x, y) becomes one word.
-    mode SPLIT_SUFFIX (2) / SPLIT_PREFIX (4): the suffix / prefix b of word x cut after unit y
-    (b must have no tokens) is cut off every word type with tokens that ends / starts with b.
-    mode MERGE_LEFT (3) / MERGE_RIGHT (5): every token of word x joins its left / right
-    neighbour (their inverses).  With ``force`` a proposable move is always accepted.
-    ``new_seg``/``new_words`` [N, T], ``new_len``/``aff`` [N], ``opt1``/``opt2`` (>= out-degree of
-    a node) are scratch; ``info`` float64[4] receives (log p new - log p current, acoustic
-    change, log Hastings term, log acceptance).  Returns ACCEPTED (1), REJECTED (0) or
-    NOT_PROPOSED (-1).
-    """
+
+@njit(cache=True)
+def _split_move(st, mode, x, y, seg_off, node_off, seg_start, seg_end, seg_word, seg_ac, out_ptr,
+                path_seg, path_words, path_len, tok, act, nact, max_units, inv_temp, force,
+                new_seg, new_words, new_len, aff, opt1, opt2, slots, use_new, info):
+    """Modes SPLIT, SPLIT_SUFFIX, SPLIT_PREFIX of :func:`type_move` (x = word, y = cut)."""
     N = len(path_len)
     T = path_seg.shape[1]
     n_aff = 0
     log_q = 0.0          # -log q(x -> y) so far
     dac = 0.0
-    rev_extra = 0.0
-    if mode == SPLIT or mode == SPLIT_SUFFIX or mode == SPLIT_PREFIX:
-        w = x
-        j = y
-        L = _wlen(st, w)
-        if w < 2 or tok[w] == 0 or L < 2 or j < 1 or j >= L:
+    w = x
+    j = y
+    L = _wlen(st, w)
+    if w < 2 or tok[w] == 0 or L < 2 or j < 1 or j >= L:
+        return NOT_PROPOSED
+    log_q += np.log(_n_split_types(st, act, nact))
+    affix = mode != SPLIT
+    side = 0 if mode == SPLIT_SUFFIX else 1
+    b = -1               # the affix word (affix modes)
+    if affix:
+        b = _affix_word(st, w, j, side, seg_off, node_off, seg_start, seg_end, seg_word, out_ptr,
+                        path_seg, path_words, path_len, opt1, opt2)
+        if b < 2 or tok[b] > 0:
             return NOT_PROPOSED
-        log_q += np.log(_n_split_types(st, act, nact))
-        affix = mode != SPLIT
-        side = 0 if mode == SPLIT_SUFFIX else 1
-        b = -1               # the affix word (affix modes)
-        if affix:
-            # find the affix's word id through the first token's segments
-            for n in range(N):
-                if _has_word(path_words, path_len, n, w):
-                    for i in range(path_len[n]):
-                        if path_words[n, i] == w:
-                            k = _split_options(st, n, path_seg[n, i], j, seg_off, node_off, seg_start, seg_end,
-                                               seg_word, out_ptr, opt1, opt2)
-                            if k == 0:
-                                return NOT_PROPOSED
-                            b = seg_word[opt2[0]] if side == 0 else seg_word[opt1[0]]
-                            break
-                    break
-            if b < 2 or tok[b] > 0:
-                return NOT_PROPOSED
-            # forward probability: sum over the (type, split point) draws that give b
-            qsum = 0.0
-            for q in range(nact[0]):
-                v = act[q]
+        # forward probability: sum over the (type, split point) draws that give b
+        qsum = 0.0
+        for q in range(nact[0]):
+            v = act[q]
+            if _ends_with(st, v, b, side):
+                qsum += 1.0 / (_wlen(st, v) - 1)
+        log_q -= np.log(qsum)
+    else:
+        log_q += np.log(L - 1)
+    w1 = -1
+    w2 = -1
+    for n in range(N):
+        has = False
+        for i in range(path_len[n]):
+            v = path_words[n, i]
+            if v == w or (affix and tok[v] > 0 and _ends_with(st, v, b, side)):
+                has = True
+                break
+        if not has:
+            continue
+        m = 0
+        for i in range(path_len[n]):
+            s = path_seg[n, i]
+            v = path_words[n, i]
+            cut = -1
+            if affix:
                 if _ends_with(st, v, b, side):
-                    qsum += 1.0 / (_wlen(st, v) - 1)
-            log_q -= np.log(qsum)
-        else:
-            log_q += np.log(L - 1)
-        w1 = -1
-        w2 = -1
-        for n in range(N):
-            has = False
-            for i in range(path_len[n]):
-                v = path_words[n, i]
-                if v == w or (affix and tok[v] > 0 and _ends_with(st, v, b, side)):
-                    has = True
-                    break
-            if not has:
-                continue
-            m = 0
-            for i in range(path_len[n]):
-                s = path_seg[n, i]
-                v = path_words[n, i]
-                cut = -1
-                if affix:
-                    if _ends_with(st, v, b, side):
-                        cut = _wlen(st, v) - _wlen(st, b) if side == 0 else _wlen(st, b)
-                elif v == w:
-                    cut = j
-                if cut < 0:
-                    if m + 1 > T:
-                        return NOT_PROPOSED
-                    new_seg[n, m] = s
-                    new_words[n, m] = v
-                    m += 1
-                    continue
-                k = _split_options(st, n, s, cut, seg_off, node_off, seg_start, seg_end, seg_word, out_ptr,
-                                   opt1, opt2)
-                if k == 0 or m + 2 > T:
+                    cut = _wlen(st, v) - _wlen(st, b) if side == 0 else _wlen(st, b)
+            elif v == w:
+                cut = j
+            if cut < 0:
+                if m + 1 > T:
                     return NOT_PROPOSED
-                pick = 0 if k == 1 else int(np.random.random() * k)
-                g1, g2 = opt1[pick], opt2[pick]
-                u1, u2 = seg_word[g1], seg_word[g2]
-                if u1 == u2:
-                    return NOT_PROPOSED
-                if affix:
-                    rest = u1 if side == 0 else u2
-                    # the remaining part must not carry the affix itself (else no exact inverse)
-                    if _ends_with(st, rest, b, side) or rest == b:
-                        return NOT_PROPOSED
-                elif w1 < 0:
-                    w1, w2 = u1, u2
-                    # no adjacent (w1, w2) pair may exist (level-0 entry with customers)
-                    e = find_entry(st, w1, w2)
-                    if e != EMPTY and st.e_c[e] > 0:
-                        return NOT_PROPOSED
-                log_q += np.log(k)
-                new_seg[n, m] = g1
-                new_words[n, m] = u1
-                new_seg[n, m + 1] = g2
-                new_words[n, m + 1] = u2
-                m += 2
-                dac += seg_ac[g1] + seg_ac[g2] - seg_ac[s]
-            new_len[n] = m
-            aff[n_aff] = n
-            n_aff += 1
-        if n_aff == 0:
-            return NOT_PROPOSED
-        return _mh(st, aff, n_aff, path_seg, path_words, path_len, new_seg, new_words, new_len, tok,
-                   act, nact, slots, use_new, log_q, dac, 2 if affix else 0, 0.0, inv_temp, force, info)
-    if mode == MERGE:
-        a = x
-        b = y
-        if a < 2 or b < 2 or a == b or _wlen(st, a) + _wlen(st, b) > max_units:
-            return NOT_PROPOSED
-        n_pairs = _pair_types(st, path_words, path_len, new_words, new_len, use_new, slots)
-        if n_pairs == 0:
-            return NOT_PROPOSED
-        log_q += np.log(n_pairs)
-        ab = -1
-        for n in range(N):
-            has = False
-            for i in range(path_len[n] - 1):
-                if path_words[n, i] == a and path_words[n, i + 1] == b:
-                    has = True
-                    break
-            if not has:
+                new_seg[n, m] = s
+                new_words[n, m] = v
+                m += 1
                 continue
-            m = 0
-            i = 0
-            while i < path_len[n]:
-                s = path_seg[n, i]
-                if i + 1 < path_len[n] and path_words[n, i] == a and path_words[n, i + 1] == b:
-                    g = _merge_segment(st, n, s, path_seg[n, i + 1], seg_off, node_off, seg_start, seg_end,
-                                       seg_word, out_ptr)
-                    if g < 0:
+            k = _split_options(st, n, s, cut, seg_off, node_off, seg_start, seg_end, seg_word, out_ptr,
+                               opt1, opt2)
+            if k == 0 or m + 2 > T:
+                return NOT_PROPOSED
+            pick = 0 if k == 1 else int(np.random.random() * k)
+            g1, g2 = opt1[pick], opt2[pick]
+            u1, u2 = seg_word[g1], seg_word[g2]
+            if u1 == u2:
+                return NOT_PROPOSED
+            if affix:
+                rest = u1 if side == 0 else u2
+                # the remaining part must not carry the affix itself (else no exact inverse)
+                if _ends_with(st, rest, b, side) or rest == b:
+                    return NOT_PROPOSED
+            elif w1 < 0:
+                w1, w2 = u1, u2
+                # no adjacent (w1, w2) pair may exist (level-0 entry with customers)
+                e = find_entry(st, w1, w2)
+                if e != EMPTY and st.e_c[e] > 0:
+                    return NOT_PROPOSED
+            log_q += np.log(k)
+            new_seg[n, m] = g1
+            new_words[n, m] = u1
+            new_seg[n, m + 1] = g2
+            new_words[n, m + 1] = u2
+            m += 2
+            dac += seg_ac[g1] + seg_ac[g2] - seg_ac[s]
+        new_len[n] = m
+        aff[n_aff] = n
+        n_aff += 1
+    if n_aff == 0:
+        return NOT_PROPOSED
+    return _mh(st, aff, n_aff, path_seg, path_words, path_len, new_seg, new_words, new_len, tok,
+               act, nact, slots, use_new, log_q, dac, 2 if affix else 0, 0.0, inv_temp, force, info)
+
+
+@njit(cache=True)
+def _merge_move(st, mode, x, y, seg_off, node_off, seg_start, seg_end, seg_word, seg_ac, out_ptr,
+                path_seg, path_words, path_len, tok, act, nact, max_units, inv_temp, force,
+                new_seg, new_words, new_len, aff, opt1, opt2, slots, use_new, info):
+    """Mode MERGE of :func:`type_move` (x, y = the bigram type)."""
+    N = len(path_len)
+    n_aff = 0
+    log_q = 0.0          # -log q(x -> y) so far
+    dac = 0.0
+    rev_extra = 0.0
+    a = x
+    b = y
+    if a < 2 or b < 2 or a == b or _wlen(st, a) + _wlen(st, b) > max_units:
+        return NOT_PROPOSED
+    n_pairs = _pair_types(st, path_words, path_len, new_words, new_len, use_new, slots)
+    if n_pairs == 0:
+        return NOT_PROPOSED
+    log_q += np.log(n_pairs)
+    ab = -1
+    for n in range(N):
+        has = False
+        for i in range(path_len[n] - 1):
+            if path_words[n, i] == a and path_words[n, i + 1] == b:
+                has = True
+                break
+        if not has:
+            continue
+        m = 0
+        i = 0
+        while i < path_len[n]:
+            s = path_seg[n, i]
+            if i + 1 < path_len[n] and path_words[n, i] == a and path_words[n, i + 1] == b:
+                g = _merge_segment(st, n, s, path_seg[n, i + 1], seg_off, node_off, seg_start, seg_end,
+                                   seg_word, out_ptr)
+                if g < 0:
+                    return NOT_PROPOSED
+                if ab < 0:
+                    ab = seg_word[g]
+                    if tok[ab] > 0:
                         return NOT_PROPOSED
-                    if ab < 0:
-                        ab = seg_word[g]
-                        if tok[ab] > 0:
-                            return NOT_PROPOSED
-                    # reverse split of this token: how many intermediate nodes
-                    k = _split_options(st, n, g, _wlen(st, a), seg_off, node_off, seg_start, seg_end,
-                                       seg_word, out_ptr, opt1, opt2)
-                    rev_extra -= np.log(k)
-                    new_seg[n, m] = g
-                    new_words[n, m] = ab
-                    dac += seg_ac[g] - seg_ac[s] - seg_ac[path_seg[n, i + 1]]
-                    m += 1
-                    i += 2
-                else:
-                    new_seg[n, m] = s
-                    new_words[n, m] = path_words[n, i]
-                    m += 1
-                    i += 1
-            new_len[n] = m
-            aff[n_aff] = n
-            n_aff += 1
-        if ab < 0:
-            return NOT_PROPOSED
-        rev_extra -= np.log(_wlen(st, ab) - 1)
-        return _mh(st, aff, n_aff, path_seg, path_words, path_len, new_seg, new_words, new_len, tok,
-                   act, nact, slots, use_new, log_q, dac, 1, rev_extra, inv_temp, force, info)
+                # reverse split of this token: how many intermediate nodes
+                k = _split_options(st, n, g, _wlen(st, a), seg_off, node_off, seg_start, seg_end,
+                                   seg_word, out_ptr, opt1, opt2)
+                rev_extra -= np.log(k)
+                new_seg[n, m] = g
+                new_words[n, m] = ab
+                dac += seg_ac[g] - seg_ac[s] - seg_ac[path_seg[n, i + 1]]
+                m += 1
+                i += 2
+            else:
+                new_seg[n, m] = s
+                new_words[n, m] = path_words[n, i]
+                m += 1
+                i += 1
+        new_len[n] = m
+        aff[n_aff] = n
+        n_aff += 1
+    if ab < 0:
+        return NOT_PROPOSED
+    rev_extra -= np.log(_wlen(st, ab) - 1)
+    return _mh(st, aff, n_aff, path_seg, path_words, path_len, new_seg, new_words, new_len, tok,
+               act, nact, slots, use_new, log_q, dac, 1, rev_extra, inv_temp, force, info)
+
+
+@njit(cache=True)
+def _merge_side_move(st, mode, x, y, seg_off, node_off, seg_start, seg_end, seg_word, seg_ac, out_ptr,
+                     path_seg, path_words, path_len, tok, act, nact, max_units, inv_temp, force,
+                     new_seg, new_words, new_len, aff, opt1, opt2, slots, use_new, info):
+    """Modes MERGE_LEFT, MERGE_RIGHT of :func:`type_move` (x = the word that joins)."""
+    N = len(path_len)
+    n_aff = 0
+    log_q = 0.0          # -log q(x -> y) so far
+    dac = 0.0
+    rev_extra = 0.0
     # MERGE_LEFT / MERGE_RIGHT: every token of b joins its neighbour on that side
     b = x
     side = 0 if mode == MERGE_LEFT else 1
@@ -583,6 +599,36 @@ def type_move(st, mode, x, y, seg_off, node_off, seg_start, seg_end, seg_word, s
     rev_extra += np.log(qsum)
     return _mh(st, aff, n_aff, path_seg, path_words, path_len, new_seg, new_words, new_len, tok,
                act, nact, slots, use_new, log_q, dac, 1, rev_extra, inv_temp, force, info)
+
+
+@njit(cache=True)
+def type_move(st, mode, x, y, seg_off, node_off, seg_start, seg_end, seg_word, seg_ac, out_ptr,
+              path_seg, path_words, path_len, tok, act, nact, max_units, inv_temp, force,
+              new_seg, new_words, new_len, aff, opt1, opt2, slots, use_new, info):
+    """One proposal; updates state, paths and token counts ``tok`` in place when accepted.
+
+    mode SPLIT (0): every token of word x becomes its units [:y] + [y:].
+    mode MERGE (1): every adjacent pair of the bigram type (x, y) becomes one word.
+    mode SPLIT_SUFFIX (2) / SPLIT_PREFIX (4): the suffix / prefix b of word x cut after unit y
+    (b must have no tokens) is cut off every word type with tokens that ends / starts with b.
+    mode MERGE_LEFT (3) / MERGE_RIGHT (5): every token of word x joins its left / right
+    neighbour (their inverses).  With ``force`` a proposable move is always accepted.
+    ``new_seg``/``new_words`` [N, T], ``new_len``/``aff`` [N], ``opt1``/``opt2`` (>= out-degree of
+    a node) are scratch; ``info`` float64[4] receives (log p new - log p current, acoustic
+    change, log Hastings term, log acceptance).  Returns ACCEPTED (1), REJECTED (0) or
+    NOT_PROPOSED (-1).
+    """
+    if mode == SPLIT or mode == SPLIT_SUFFIX or mode == SPLIT_PREFIX:
+        return _split_move(st, mode, x, y, seg_off, node_off, seg_start, seg_end, seg_word, seg_ac, out_ptr,
+                           path_seg, path_words, path_len, tok, act, nact, max_units, inv_temp, force,
+                           new_seg, new_words, new_len, aff, opt1, opt2, slots, use_new, info)
+    if mode == MERGE:
+        return _merge_move(st, mode, x, y, seg_off, node_off, seg_start, seg_end, seg_word, seg_ac, out_ptr,
+                           path_seg, path_words, path_len, tok, act, nact, max_units, inv_temp, force,
+                           new_seg, new_words, new_len, aff, opt1, opt2, slots, use_new, info)
+    return _merge_side_move(st, mode, x, y, seg_off, node_off, seg_start, seg_end, seg_word, seg_ac, out_ptr,
+                            path_seg, path_words, path_len, tok, act, nact, max_units, inv_temp, force,
+                            new_seg, new_words, new_len, aff, opt1, opt2, slots, use_new, info)
 
 
 @njit(cache=True)
