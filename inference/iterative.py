@@ -273,11 +273,15 @@ def _iteration_record(g, result, scores, k, vocab, lists, loc_words, obj_words, 
 
 def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method = "rescam", *,
                    seed: int | None = None, data_seed: int | None = None, base_dir=None,
-                   progress: bool = False, on_iteration=None) -> Algorithm1Result:
+                   progress: bool = False, on_iteration=None, on_lists=None) -> Algorithm1Result:
     """Algorithm 1 on a scene set with the given method of Table 9 (see the module docstring).
 
     ``seed`` (default ``inference.seed``) seeds the segmenter and the kernel, ``data_seed``
-    (default ``seed``) the simulated recognizer's lattices; the same seeds give the same result. ``on_iteration(Iteration)`` is called after each pass.
+    (default ``seed``) the simulated recognizer's lattices; the same seeds give the same result.
+    ``on_iteration(Iteration)`` is called after each pass; ``on_lists(g, fit, ids, vocabs,
+    scores, k)`` after step (iii) with the fit of all K lists, their padded word ids and
+    vocabularies, their I^R and the selected index (what ``experiments/list_selection.py``
+    inspects). Neither changes the result.
     """
     from rescam.learn import learn, learn_arrays, true_concepts
 
@@ -311,6 +315,8 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
         with timer("mi_lm"):             # (iii) + (iv)
             scores = list_scores(result, ids)
             k = int(np.argmax(scores))
+            if on_lists is not None:
+                on_lists(g, result, ids, vocabs, scores, k)
             loc_words = scene_location_words(result, k, ids, vocabs[k])
             obj_words = scene_location_words(result, k, ids, vocabs[k], "z_O") if method.objects else None
             lm, lexicon_words = update_lm(lists.words[k], loc_words, cfg, method, obj_words)

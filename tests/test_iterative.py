@@ -90,11 +90,32 @@ def test_loop_records_every_iteration(rescam_run, scenes, cfg):
 
 
 def test_same_seed_same_result(rescam_run, scenes, cfg):
-    again = run_algorithm1(scenes, cfg, "rescam", seed=3)
+    """Also: the on_lists hook (experiments/list_selection.py) sees every list's fit and scores,
+    and watching does not change the result."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "experiments" / "list_selection.py"
+    spec = importlib.util.spec_from_file_location("list_selection", path)
+    list_selection = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(list_selection)
+    seen = []
+
+    def on_lists(g, fit, ids, vocabs, scores, k):
+        words = list_selection.list_words(fit, vocabs, cfg.estimate.partition)
+        seen.append((g, list(scores), k, len(vocabs), ids.shape[0], words[k]))
+
+    again = run_algorithm1(scenes, cfg, "rescam", seed=3, on_lists=on_lists)
     assert [it.mutual_information for it in again.iterations] == [it.mutual_information
                                                                   for it in rescam_run.iterations]
     assert again.final_words == rescam_run.final_words
     assert again.final.metrics["ari"] == rescam_run.final.metrics["ari"]
+    assert [s[0] for s in seen] == [1, 2]
+    for (g, scores, k, n_vocabs, n_ids, words), it in zip(seen, rescam_run.iterations):
+        assert scores == it.mutual_information and k == it.selected
+        assert n_vocabs == n_ids == cfg.segmentation.lists
+        assert words == it.concept_words          # the selected list's words, as the loop records them
+    assert list_selection.exact_count(["mae", "hida", "migi"], ["mae", "hidari", "migi", "ushiro"]) == 2
 
 
 def test_one_list_methods_do_not_select(scenes, cfg):
