@@ -16,10 +16,10 @@ between concepts and location words", to see whether the choice of list hangs on
 
 - ``types``: the mutual information of the joint p(w, s) = N_s phi_s(w) over word *types*
   (the list's real words, normalised), the first line of eq. (16) summed over (w, s) pairs;
-- ``plug-in``: the mutual information of the scenes' (C_n, w_{n z_n}) pairs, counted per draw
-  (``sklearn.metrics.mutual_info_score``).
+- ``plug-in``: the mutual information of the scenes' (C_n, w_{n z_n}) pairs, counted per draw.
 
-Each is a posterior mean over draws.
+Each is a posterior mean over draws, as ``iterative.selection = "types"`` / ``"plugin"`` would
+compute it (``rescam.inference.mutual_information``).
 
 Run from the repository root (one trial: about 1-3 minutes on 2 cores)::
 
@@ -29,6 +29,8 @@ Run from the repository root (one trial: about 1-3 minutes on 2 cores)::
 
 It prints a Markdown page and writes it to ``--out`` (default under
 ``experiments/results/list_selection/``), with the numbers behind it in a ``.json`` beside it.
+``--summarise DIR`` reads every ``.json`` in DIR and writes ``DIR/summary.md``: per run, how
+often each score picks a list with every true word exact.
 """
 
 from __future__ import annotations
@@ -39,12 +41,11 @@ import json
 from pathlib import Path
 
 import numpy as np
-from sklearn.metrics import mutual_info_score
 
 from rescam.grid import load_experiment
 from rescam.inference.estimate import point_estimate
 from rescam.inference.fit import draws
-from rescam.inference.iterative import run_algorithm1
+from rescam.inference.iterative import list_scores, run_algorithm1
 from rescam.scenes.simulate import EXPERIMENT1, simulate
 from rescam.trial import data_seed, trial_seed
 
@@ -57,35 +58,9 @@ def list_words(fit, vocabs, partition: str) -> list[list[str]]:
             for k in range(len(vocabs))]
 
 
-def type_mutual_information(C, phi, real) -> float:
-    """``types``: MI of p(w, s) proportional to N_s phi_s(w) over the real words (module docstring)."""
-    C, phi = np.asarray(C), np.asarray(phi, np.float64)[:, :, np.asarray(real)]
-    D, N = C.shape
-    share = np.stack([np.bincount(c, minlength=phi.shape[1]) / N for c in C])        # N_s [D, S]
-    joint = share[:, :, None] * phi
-    joint /= joint.sum(axis=(1, 2), keepdims=True)
-    ps, pw = joint.sum(axis=2, keepdims=True), joint.sum(axis=1, keepdims=True)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        terms = np.where(joint > 0, joint * np.log(joint / (ps * pw)), 0.0)
-    return float(np.mean(terms.sum(axis=(1, 2))))
-
-
-def plugin_mutual_information(C, z, words) -> float:
-    """``plug-in``: MI of the scenes' (C_n, w_{n z_n}) pairs per draw, averaged."""
-    C, z, words = np.asarray(C), np.asarray(z), np.asarray(words)
-    loc = words[np.arange(words.shape[0]), z]                                        # [D, N]
-    return float(np.mean([mutual_info_score(c, w) for c, w in zip(C, loc)]))
-
-
 def other_scores(fit, ids, vocabs) -> dict[str, list[float]]:
-    """Per list, the ``types`` and ``plug-in`` scores from its draws."""
-    out = {"types": [], "plug-in": []}
-    for k, vocab in enumerate(vocabs):
-        d = draws(fit, k)[0]
-        real = np.array([not str(w).startswith("<pad:") for w in vocab])
-        out["types"].append(type_mutual_information(d["C"], d["phi"], real))
-        out["plug-in"].append(plugin_mutual_information(d["C"], d["z"], ids[k]))
-    return out
+    """Per list, the ``types`` and ``plug-in`` scores from its draws (``iterative.selection``)."""
+    return {"types": list_scores(fit, ids, "types", vocabs), "plug-in": list_scores(fit, ids, "plugin", vocabs)}
 
 
 def exact_count(words, true_words) -> int:
@@ -153,15 +128,45 @@ def write_page(args, records, final_words, true_words) -> str:
     return "\n".join(head + body) + "\n"
 
 
+SCORES = (("eq. (16)", "scores"), ("types", "types"), ("plug-in", "plug-in"))
+
+
+def summarise(directory: Path) -> str:
+    """Per run (one .json of this script): iterations (of G) in which the list each score would
+    pick has every true word exact, that count at the last iteration, and the lists with every
+    word exact per iteration (mean)."""
+    lines = ["| run | final words exact | " + " | ".join(f"all exact: {n}" for n, _ in SCORES) +
+             " | at iteration G: " + " / ".join(n for n, _ in SCORES) + " | lists all exact (mean of K) |",
+             "|---|---|" + "---|" * len(SCORES) + "---|---|"]
+    for path in sorted(directory.glob("*.json")):
+        run = json.loads(path.read_text())
+        n_true, its = len(run["true_words"]), run["iterations"]
+        picks = {name: [it["exact"][int(np.argmax(it[key]))] == n_true for it in its] for name, key in SCORES}
+        lines.append(f"| {path.stem} | {exact_count(run['final_words'], run['true_words'])}/{n_true} | "
+                     + " | ".join(f"{sum(v)}/{len(v)}" for v in picks.values()) + " | "
+                     + " / ".join("yes" if v[-1] else "no" for v in picks.values()) + " | "
+                     + f"{np.mean([sum(e == n_true for e in it['exact']) for it in its]):.1f} |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("config")
+    ap.add_argument("config", nargs="?")
     ap.add_argument("--condition", default="")
     ap.add_argument("--method", default="rescam")
     ap.add_argument("--candidates", type=int, default=3)
     ap.add_argument("--trial", type=int, default=0)
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--summarise", type=Path, default=None, metavar="DIR",
+                    help="write DIR/summary.md from the .json files in DIR (no run)")
     args = ap.parse_args(argv)
+    if args.summarise is not None:
+        table = summarise(args.summarise)
+        (args.summarise / "summary.md").write_text("# List selection: summary\n\n" + table)
+        print(table)
+        return
+    if args.config is None:
+        ap.error("config: required unless --summarise is given")
     records, final_words, true_words = run_cell(args.config, args.condition, args.method, args.candidates,
                                                 args.trial)
     page = write_page(args, records, final_words, true_words)

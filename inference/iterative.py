@@ -41,7 +41,8 @@ from rescam.scenes.schema import SceneSet
 
 from .estimate import point_estimate
 from .fit import Fit, draws, fit
-from .mutual_information import location_word_ids, mutual_information, object_mutual_information
+from .mutual_information import (SELECTIONS, location_word_ids, mutual_information, object_mutual_information,
+                                 plugin_mutual_information, type_mutual_information)
 
 __all__ = ["Method", "METHODS", "get_method", "Iteration", "Algorithm1Result", "run_algorithm1",
            "LOCATION_CLASS", "PHASES"]
@@ -219,12 +220,27 @@ def learn_concepts(arrays, cfg: RescamConfig, ids, mask, vocabs, seed: int, mode
 
 
 # --------------------------------------------------------------------------------- (iii)
-def list_scores(result: Fit, ids: np.ndarray) -> list[float]:
-    """I^R (eq. 16) of every list, from its own posterior draws; with ReSCAM+O I^O + I^R (Sec. 4.3)."""
+def list_scores(result: Fit, ids: np.ndarray, selection: str = "eq16", vocabs=None) -> list[float]:
+    """I^R (eq. 16) of every list, from its own posterior draws; with ReSCAM+O I^O + I^R (Sec. 4.3).
+
+    ``selection`` ``"types"`` / ``"plugin"`` score by another reading of the mutual information
+    (:mod:`~rescam.inference.mutual_information`; ReSCAM only; ``"types"`` needs ``vocabs`` to
+    tell words from padding)."""
+    if selection not in SELECTIONS:
+        raise ValueError(f"iterative.selection: {selection!r} is not one of {', '.join(SELECTIONS)}")
     scores = []
     for k in range(ids.shape[0]):
         s, _ = draws(result, k)
-        score = mutual_information(s["C"], s["z"], s["phi"], ids[k])
+        if selection != "eq16" and "C_O" in s:
+            raise ValueError(f"iterative.selection: {selection!r} is implemented for ReSCAM only; "
+                             "ReSCAM+O selects by eq. (16) (I^O + I^R)")
+        if selection == "types":
+            real = np.array([not str(w).startswith("<pad:") for w in vocabs[k]])
+            score = type_mutual_information(s["C"], s["phi"], real)
+        elif selection == "plugin":
+            score = plugin_mutual_information(s["C"], s["z"], ids[k], s["phi"].shape[-1])
+        else:
+            score = mutual_information(s["C"], s["z"], s["phi"], ids[k])
         if "C_O" in s:
             score += object_mutual_information(s["C_O"], s["z_O"], s["z"], s["phi_O"], ids[k])
         scores.append(score)
@@ -313,7 +329,7 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
             ids, mask, vocabs = padded_arrays(lists.words, cfg)
             result = learn_concepts(arrays, cfg, ids, mask, vocabs, seed=seed + g, model=method.model)
         with timer("mi_lm"):             # (iii) + (iv)
-            scores = list_scores(result, ids)
+            scores = list_scores(result, ids, cfg.iterative.selection, vocabs)
             k = int(np.argmax(scores))
             if on_lists is not None:
                 on_lists(g, result, ids, vocabs, scores, k)

@@ -9,13 +9,29 @@ with the largest I^R.
 We evaluate eq. (16) on every posterior draw and average over draws: the sums over s make it
 invariant to label switching, so no label alignment is needed, and the average is the posterior
 mean of the criterion rather than its value at one point estimate.
+
+Two other readings of "the mutual information between concepts and location words", offered as
+``iterative.selection`` (not the paper's; docs/algorithm1.md, "Which list eq. (16) selects"):
+
+- ``types``: the mutual information of p(w, s) proportional to N_s phi_s(w) over word *types*
+  (the list's real words), the first line of eq. (16) summed over (w, s) pairs instead of scenes;
+- ``plugin``: the mutual information of the scenes' (C_n, w_{n z_n}) pairs, counted per draw.
+
+Eq. (16) as written weighs each scene by phi_s of its word, so it rewards lists whose location
+words are concentrated on few types; under recognition noise a fragment shared by a word's
+variants ('dari' of 'hidari', 'hidadi') is more concentrated than any whole variant. Both other
+readings are unchanged when a concept's tokens spread over variants that no other concept uses.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["mutual_information", "mutual_information_draws", "object_mutual_information", "location_word_ids"]
+__all__ = ["mutual_information", "mutual_information_draws", "object_mutual_information", "location_word_ids",
+           "type_mutual_information", "plugin_mutual_information", "SELECTIONS"]
+
+#: The values of ``iterative.selection``: eq. (16) as written, and the two readings above.
+SELECTIONS = ("eq16", "types", "plugin")
 
 
 def location_word_ids(words: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -57,3 +73,33 @@ def object_mutual_information(C_O, z_O, z, phi_O, words) -> float:
     w_{n z^O_n}, posterior mean over the draws; scenes without an object word (z^O = z^R, a
     one-word utterance) are left out."""
     return float(np.mean(mutual_information_draws(C_O, z_O, phi_O, words, mask=np.asarray(z_O) != np.asarray(z))))
+
+
+def _mi_of_joint(joint: np.ndarray) -> np.ndarray:
+    """Mutual information of each normalised joint table ``joint`` [D, A, B] -> [D]."""
+    pa, pb = joint.sum(axis=2, keepdims=True), joint.sum(axis=1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        terms = np.where(joint > 0, joint * np.log(joint / (pa * pb)), 0.0)
+    return terms.sum(axis=(1, 2))
+
+
+def type_mutual_information(C, phi, real) -> float:
+    """``types`` (module docstring): ``C`` [D, N], ``phi`` [D, S, V], ``real`` [V] bool (the
+    list's words, not its padding) -> posterior mean."""
+    C, phi = np.asarray(C), np.asarray(phi, np.float64)[:, :, np.asarray(real, bool)]
+    D, N = C.shape
+    share = np.zeros((D, phi.shape[1]))
+    np.add.at(share, (np.repeat(np.arange(D), N), C.ravel()), 1.0 / N)          # N_s [D, S]
+    joint = share[:, :, None] * phi
+    joint /= joint.sum(axis=(1, 2), keepdims=True)
+    return float(np.mean(_mi_of_joint(joint)))
+
+
+def plugin_mutual_information(C, z, words, vocab_size: int) -> float:
+    """``plugin`` (module docstring): the scenes' (C_n, w_{n z_n}) counts per draw -> posterior
+    mean. ``C``, ``z`` [D, N], ``words`` [N, T] ids below ``vocab_size``."""
+    C, w = np.asarray(C), location_word_ids(np.asarray(words), np.asarray(z))
+    D, N = C.shape
+    counts = np.zeros((D, int(C.max()) + 1, vocab_size))
+    np.add.at(counts, (np.repeat(np.arange(D), N), C.ravel(), w.ravel()), 1.0 / N)
+    return float(np.mean(_mi_of_joint(counts)))

@@ -284,6 +284,9 @@ class IterativeSettings(_Strict):
                                                          # within this many nats of the best (inf: keep all)
     vocab_bucket: Annotated[int, Field(ge=1)] = 64   # V padded up to a multiple (one compile per bucket)
     words_bucket: Annotated[int, Field(ge=1)] = 4    # T (words per utterance) padded likewise
+    # step (iii)'s score of a list: "eq16" (the paper), or "types" / "plugin", two other readings
+    # of the mutual information (inference/mutual_information.py; ReSCAM only)
+    selection: Literal["eq16", "types", "plugin"] = "eq16"
 
 
 class RescamConfig(_Strict):

@@ -53,6 +53,10 @@ def test_errors_name_the_key(tmp_path):
     bad.write_text("[inference\n")
     with pytest.raises(ConfigError, match="invalid TOML"):
         load_config(bad)
+    bad.write_text("[iterative]\nselection = 'max_likelihood'\n")
+    with pytest.raises(ConfigError, match=r"iterative\.selection"):
+        load_config(bad)
+    assert load_config().iterative.selection == "eq16"           # the paper's criterion by default
 
 
 def test_swapping_kappa_prior_family_changes_the_fit_without_code():

@@ -9,8 +9,10 @@ from typer.testing import CliRunner
 
 from rescam.cli import app
 from rescam.config import load_config
-from rescam.inference.iterative import (LOCATION_CLASS, METHODS, OBJECT_CLASS, get_method, padded_arrays,
-                                        run_algorithm1, update_lm)
+from rescam.inference.fit import draws
+from rescam.inference.iterative import (LOCATION_CLASS, METHODS, OBJECT_CLASS, get_method, list_scores,
+                                        padded_arrays, run_algorithm1, update_lm)
+from rescam.inference.mutual_information import plugin_mutual_information
 from rescam.lexicon.ngram import ClassNGramLM, KneserNeyLM
 from rescam.scenes import save_scenes
 from rescam.scenes.simulate import TABLE11_OBJECT_WORDS, simulate_experiment1, simulate_experiment2
@@ -104,6 +106,13 @@ def test_same_seed_same_result(rescam_run, scenes, cfg):
     def on_lists(g, fit, ids, vocabs, scores, k):
         words = list_selection.list_words(fit, vocabs, cfg.estimate.partition)
         seen.append((g, list(scores), k, len(vocabs), ids.shape[0], words[k]))
+        # iterative.selection = "plugin" scores each list by its own draws' (C, w_{n z_n}) counts
+        plugin = list_scores(fit, ids, "plugin", vocabs)
+        for j in range(ids.shape[0]):
+            d = draws(fit, j)[0]
+            assert plugin[j] == pytest.approx(plugin_mutual_information(d["C"], d["z"], ids[j], len(vocabs[j])))
+        with pytest.raises(ValueError, match="iterative.selection: 'nope' is not one of eq16, types, plugin"):
+            list_scores(fit, ids, "nope", vocabs)
 
     again = run_algorithm1(scenes, cfg, "rescam", seed=3, on_lists=on_lists)
     assert [it.mutual_information for it in again.iterations] == [it.mutual_information

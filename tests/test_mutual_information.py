@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from rescam.inference.mutual_information import mutual_information, mutual_information_draws
+from rescam.inference.mutual_information import (mutual_information, mutual_information_draws, plugin_mutual_information,
+                                                 type_mutual_information)
 
 
 def _loop_eq16(C, z, phi, words):
@@ -79,3 +80,53 @@ def test_consistent_words_score_higher_than_split_words():
         return (counts / counts.sum(1, keepdims=True))[None]
     z = np.zeros((1, 20), int)
     assert mutual_information(C, z, phi_for(good), good) > mutual_information(C, z, phi_for(bad), bad)
+
+
+# --------------------------------------------------------------------------- the other readings
+# (iterative.selection = "types" / "plugin"; not the paper's, see the module docstring)
+
+def test_plugin_matches_sklearn_mutual_info_score():
+    """The plug-in MI of the scenes' (C_n, w_{n z_n}) pairs is the contingency-table MI in nats
+    that scikit-learn computes, averaged over draws."""
+    from sklearn.metrics import mutual_info_score
+
+    rng = np.random.default_rng(3)
+    D, N, S, V, T = 4, 30, 3, 6, 2
+    C, z = rng.integers(0, S, (D, N)), rng.integers(0, T, (D, N))
+    words = rng.integers(0, V, (N, T))
+    want = np.mean([mutual_info_score(C[d], words[np.arange(N), z[d]]) for d in range(D)])
+    assert plugin_mutual_information(C, z, words, V) == pytest.approx(want, rel=1e-10)
+
+
+def test_types_is_the_mi_of_the_share_weighted_phi_table():
+    """types: p(w, s) proportional to N_s phi_s(w) over the real words; padding is left out, and
+    for one-hot phi on each concept's own word it is the entropy of the shares."""
+    C = np.array([[0] * 6 + [1] * 3 + [2] * 3])
+    phi = np.concatenate([np.eye(3), np.zeros((3, 2))], axis=1)[None]   # 2 padding columns
+    phi[0, :, 3:] = 0.5                                                 # mass on padding: ignored
+    real = np.array([True, True, True, False, False])
+    share = np.array([0.5, 0.25, 0.25])
+    assert type_mutual_information(C, phi, real) == pytest.approx(-np.sum(share * np.log(share)), rel=1e-12)
+    rng = np.random.default_rng(4)
+    phi = rng.dirichlet(np.ones(4), (1, 3))
+    joint = share[:, None] * phi[0]
+    want = np.sum(joint * np.log(joint / (joint.sum(1, keepdims=True) * joint.sum(0, keepdims=True))))
+    assert type_mutual_information(C, phi, np.ones(4, bool)) == pytest.approx(want, rel=1e-10)
+
+
+def test_other_readings_ignore_variants_that_eq16_penalises():
+    """Why the readings differ (docs/algorithm1.md): a concept whose tokens spread over two
+    spellings no other concept uses loses eq. (16) but not the plug-in MI, which only asks how
+    well the word tells the concept."""
+    C = np.repeat(np.arange(2), 10)[None]
+    one = C.T.copy()                                           # words 0, 1
+    variants = one.copy()
+    variants[::2, 0] += 2                                      # concept 0: spellings 0 and 2; 1: 1 and 3
+    z = np.zeros((1, 20), int)
+    def phi_for(words):
+        counts = np.full((2, 4), 0.1)
+        np.add.at(counts, (C[0], words[:, 0]), 1.0)
+        return (counts / counts.sum(1, keepdims=True))[None]
+    assert mutual_information(C, z, phi_for(variants), variants) < mutual_information(C, z, phi_for(one), one)
+    assert plugin_mutual_information(C, z, variants, 4) == pytest.approx(plugin_mutual_information(C, z, one, 4))
+    assert plugin_mutual_information(C, z, one, 4) == pytest.approx(np.log(2))
