@@ -7,7 +7,6 @@ language, over seeds that no test uses. Prints a Markdown table per data set.
 from __future__ import annotations
 
 import argparse
-import math
 import statistics
 
 import numpy as np
