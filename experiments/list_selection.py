@@ -59,8 +59,17 @@ def list_words(fit, vocabs, partition: str) -> list[list[str]]:
 
 
 def other_scores(fit, ids, vocabs) -> dict[str, list[float]]:
-    """Per list, the ``types`` and ``plug-in`` scores from its draws (``iterative.selection``)."""
+    """Per list, the ``types`` and ``plug-in`` scores from its draws (``iterative.selection``);
+    NaN for ReSCAM+O, which selects by I^O + I^R only."""
+    if "C_O" in fit.samples:
+        return {"types": [float("nan")] * len(vocabs), "plug-in": [float("nan")] * len(vocabs)}
     return {"types": list_scores(fit, ids, "types", vocabs), "plug-in": list_scores(fit, ids, "plugin", vocabs)}
+
+
+def _pick(values) -> int | None:
+    """Index of the largest score; None when the scores are NaN (not computed)."""
+    values = np.asarray(values, float)
+    return None if np.all(np.isnan(values)) else int(np.nanargmax(values))
 
 
 def exact_count(words, true_words) -> int:
@@ -90,7 +99,7 @@ def run_cell(config: str, condition: str, method: str, n_candidates: int, trial:
 def _iteration_md(rec, n_true: int) -> list[str]:
     order = np.argsort(rec["scores"])[::-1]
     lines = [f"### Iteration {rec['iteration']} (selected: list {rec['selected']})", "",
-             "| list | I^R eq. (16) | types | plug-in | exact (of %d) | location words |" % n_true,
+             f"| list | I^R eq. (16) (ReSCAM+O: I^O + I^R) | types | plug-in | exact (of {n_true}) | location words |",
              "|---|---|---|---|---|---|"]
     for k in order:
         mark = " **selected**" if k == rec["selected"] else ""
@@ -109,7 +118,7 @@ def summary_rows(records, n_true: int) -> list[str]:
         ex, sc = np.asarray(rec["exact"]), np.asarray(rec["scores"])
         best = int(ex.max())
         top = int(np.argmax(np.where(ex == best, sc, -np.inf)))
-        alt = [int(ex[int(np.argmax(rec[name]))]) for name in ("types", "plug-in")]
+        alt = ["-" if _pick(rec[name]) is None else int(ex[_pick(rec[name])]) for name in ("types", "plug-in")]
         lines.append(f"| {rec['iteration']} | {ex[rec['selected']]} | {alt[0]} | {alt[1]} | {best} | "
                      f"{int(np.sum(ex == n_true))} | {sc[rec['selected']] - sc[top]:.3f} |")
     return lines
@@ -141,10 +150,12 @@ def summarise(directory: Path) -> str:
     for path in sorted(directory.glob("*.json")):
         run = json.loads(path.read_text())
         n_true, its = len(run["true_words"]), run["iterations"]
-        picks = {name: [it["exact"][int(np.argmax(it[key]))] == n_true for it in its] for name, key in SCORES}
+        picks = {name: [None if _pick(it[key]) is None else it["exact"][_pick(it[key])] == n_true for it in its]
+                 for name, key in SCORES}
         lines.append(f"| {path.stem} | {exact_count(run['final_words'], run['true_words'])}/{n_true} | "
-                     + " | ".join(f"{sum(v)}/{len(v)}" for v in picks.values()) + " | "
-                     + " / ".join("yes" if v[-1] else "no" for v in picks.values()) + " | "
+                     + " | ".join("-" if v[0] is None else f"{sum(v)}/{len(v)}" for v in picks.values()) + " | "
+                     + " / ".join("-" if v[-1] is None else ("yes" if v[-1] else "no") for v in picks.values())
+                     + " | "
                      + f"{np.mean([sum(e == n_true for e in it['exact']) for it in its]):.1f} |")
     return "\n".join(lines) + "\n"
 

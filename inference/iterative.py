@@ -352,8 +352,9 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
     with timer("concept_learning"):
         ids, mask, vocabs = padded_arrays([final_words], cfg)
         final_arrays = dataclasses.replace(arrays, words=ids[0], word_mask=mask[0], vocab=vocabs[0])
-        final = learn_arrays(final_arrays, _with_chains(cfg, cfg.iterative.final_chains), true_concepts(scene_set, arrays), seed=seed,
-                             method=method.name, driver="scan", model=method.model)
+        final = learn_arrays(final_arrays, _with_chains(cfg, cfg.iterative.final_chains),
+                             true_concepts(scene_set, arrays), seed=seed, method=method.name, driver="scan",
+                             model=method.model)
     return Algorithm1Result(method, history, final, final_words, dict(timer.total))
 
 
