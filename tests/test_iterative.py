@@ -177,3 +177,18 @@ def test_rescam_o_runs_algorithm1_and_scores_object_words(cfg):
     assert len(m["learned_object_words"]) == 5 and set(m["object_words"]) <= set(TABLE11_OBJECT_WORDS)
     assert 0.0 <= m["object_par"] <= 1.0 and "C_O" in res.final.fit.samples
     assert res.final.estimate.object_table.shape[0] == 5
+
+
+def test_selection_setting_changes_the_score_of_step_iii(scenes):
+    """iterative.selection = "plugin": step (iii) records and maximises the plug-in MI of each
+    list (not eq. 16), read from the config alone."""
+    cfg = load_config(overrides={**SMALL, "iterative": {**SMALL["iterative"], "selection": "plugin"}})
+    seen = []
+
+    def on_lists(g, fit, ids, vocabs, scores, k):
+        seen.append((list(scores), k, list_scores(fit, ids, "plugin", vocabs), list_scores(fit, ids)))
+
+    run = run_algorithm1(scenes, cfg, "rescam", seed=3, on_lists=on_lists)
+    for (scores, k, plugin, eq16), it in zip(seen, run.iterations):
+        assert scores == plugin == it.mutual_information and k == it.selected == int(np.argmax(plugin))
+        assert not np.allclose(plugin, eq16)          # a different score, not eq. (16) renamed
