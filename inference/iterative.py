@@ -186,6 +186,10 @@ def _round_up(n: int, bucket: int) -> int:
     return bucket * m
 
 
+#: Unused vocabulary entries added by :func:`padded_arrays` are named ``<pad:i>``.
+PAD_PREFIX = "<pad:"
+
+
 def padded_arrays(word_lists: list[list[list[str]]], cfg: RescamConfig):
     """Word ids [L, N, T], mask [L, N, T] and one vocabulary per list, all of one padded size V.
 
@@ -204,7 +208,7 @@ def padded_arrays(word_lists: list[list[list[str]]], cfg: RescamConfig):
         for n, utt in enumerate(lst):
             ids[k, n, :len(utt)] = [index[w] for w in utt]
             mask[k, n, :len(utt)] = True
-        vocabs.append(tuple(vocab) + tuple(f"<pad:{i}>" for i in range(V - len(vocab))))
+        vocabs.append(tuple(vocab) + tuple(f"{PAD_PREFIX}{i}>" for i in range(V - len(vocab))))
     return ids, mask, vocabs
 
 
@@ -235,7 +239,7 @@ def list_scores(result: Fit, ids: np.ndarray, selection: str = "eq16", vocabs=No
             raise ValueError(f"iterative.selection: {selection!r} is implemented for ReSCAM only; "
                              "ReSCAM+O selects by eq. (16) (I^O + I^R)")
         if selection == "types":
-            real = np.array([not str(w).startswith("<pad:") for w in vocabs[k]])
+            real = np.array([not str(w).startswith(PAD_PREFIX) for w in vocabs[k]])
             score = type_mutual_information(s["C"], s["phi"], real)
         elif selection == "plugin":
             score = plugin_mutual_information(s["C"], s["z"], ids[k], s["phi"].shape[-1])
