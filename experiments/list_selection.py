@@ -46,8 +46,7 @@ from rescam.grid import load_experiment
 from rescam.inference.estimate import point_estimate
 from rescam.inference.fit import draws
 from rescam.inference.iterative import list_scores, run_algorithm1
-from rescam.scenes.simulate import EXPERIMENT1, simulate
-from rescam.trial import data_seed, trial_seed
+from rescam.trial import trial_scenes
 
 OUT_DIR = Path("experiments/results/list_selection")
 
@@ -79,11 +78,9 @@ def exact_count(words, true_words) -> int:
 def run_cell(config: str, condition: str, method: str, n_candidates: int, trial: int):
     """Rerun one grid cell; returns (iteration records, final location words, true words)."""
     exp = load_experiment(config)
-    cfg, spec = exp.settings(condition)
-    spec = EXPERIMENT1 if spec is None else spec
-    base = exp.experiment.base_seed
-    dseed, seed = data_seed(base, n_candidates, trial), trial_seed(base, method, n_candidates, trial)
-    scenes = simulate(spec, n_candidates, dseed, exp.experiment.per_concept)
+    cfg, language = exp.settings(condition)
+    spec, scenes, dseed, seed = trial_scenes(method, n_candidates, trial, exp.experiment.base_seed, language,
+                                             exp.experiment.per_concept)
     true_words = [c.word for c in spec.concepts]
     records = []
 
@@ -118,7 +115,8 @@ def summary_rows(records, n_true: int) -> list[str]:
         ex, sc = np.asarray(rec["exact"]), np.asarray(rec["scores"])
         best = int(ex.max())
         top = int(np.argmax(np.where(ex == best, sc, -np.inf)))
-        alt = ["-" if _pick(rec[name]) is None else int(ex[_pick(rec[name])]) for name in ("types", "plug-in")]
+        picks = [_pick(rec[name]) for name in ("types", "plug-in")]
+        alt = ["-" if i is None else int(ex[i]) for i in picks]
         lines.append(f"| {rec['iteration']} | {ex[rec['selected']]} | {alt[0]} | {alt[1]} | {best} | "
                      f"{int(np.sum(ex == n_true))} | {sc[rec['selected']] - sc[top]:.3f} |")
     return lines
@@ -150,7 +148,7 @@ def summarise(directory: Path) -> str:
     for path in sorted(directory.glob("*.json")):
         run = json.loads(path.read_text())
         n_true, its = len(run["true_words"]), run["iterations"]
-        picks = {name: [None if _pick(it[key]) is None else it["exact"][_pick(it[key])] == n_true for it in its]
+        picks = {name: [None if i is None else it["exact"][i] == n_true for it in its for i in [_pick(it[key])]]
                  for name, key in SCORES}
         lines.append(f"| {path.stem} | {exact_count(run['final_words'], run['true_words'])}/{n_true} | "
                      + " | ".join("-" if v[0] is None else f"{sum(v)}/{len(v)}" for v in picks.values()) + " | "

@@ -232,12 +232,12 @@ def list_scores(result: Fit, ids: np.ndarray, selection: str = "eq16", vocabs=No
     tell words from padding)."""
     if selection not in SELECTIONS:
         raise ValueError(f"iterative.selection: {selection!r} is not one of {', '.join(SELECTIONS)}")
+    if selection != "eq16" and "C_O" in result.samples:
+        raise ValueError(f"iterative.selection: {selection!r} is implemented for ReSCAM only; "
+                         "ReSCAM+O selects by eq. (16) (I^O + I^R)")
     scores = []
     for k in range(ids.shape[0]):
         s, _ = draws(result, k)
-        if selection != "eq16" and "C_O" in s:
-            raise ValueError(f"iterative.selection: {selection!r} is implemented for ReSCAM only; "
-                             "ReSCAM+O selects by eq. (16) (I^O + I^R)")
         if selection == "types":
             real = np.array([not str(w).startswith(PAD_PREFIX) for w in vocabs[k]])
             score = type_mutual_information(s["C"], s["phi"], real)

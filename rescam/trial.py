@@ -21,7 +21,7 @@ import numpy as np
 from rescam.config import RescamConfig, config_from_dict
 from rescam.scenes.simulate import EXPERIMENT1, SimulationSpec, simulate
 
-__all__ = ["trial_seed", "data_seed", "run_trial", "ROW_KEYS"]
+__all__ = ["trial_seed", "data_seed", "trial_scenes", "run_trial", "ROW_KEYS"]
 
 #: The columns of a trial row (``trials.jsonl`` / ``table.csv``); ``seconds`` and
 #: ``phase_seconds`` are timings, every other value is a function of the seeds alone.
@@ -47,6 +47,17 @@ def trial_seed(base_seed: int, method: str, n_candidates: int, trial: int) -> in
     return _stable("trial", base_seed, method, n_candidates, trial)
 
 
+def trial_scenes(method: str, n_candidates: int, trial: int, base_seed: int,
+                 language: dict | SimulationSpec | None = None, per_concept: int | None = None):
+    """(language spec, simulated scenes, data seed, trial seed) of one cell: what
+    :func:`run_trial` gives Algorithm 1, for scripts that rerun a cell their own way
+    (``experiments/list_selection.py``)."""
+    spec = EXPERIMENT1 if language is None else (
+        language if isinstance(language, SimulationSpec) else SimulationSpec.model_validate(language))
+    dseed, seed = data_seed(base_seed, n_candidates, trial), trial_seed(base_seed, method, n_candidates, trial)
+    return spec, simulate(spec, n_candidates, dseed, per_concept), dseed, seed
+
+
 def run_trial(method: str, n_candidates: int, trial: int, base_seed: int, config: dict | RescamConfig,
               language: dict | SimulationSpec | None = None, per_concept: int | None = None) -> dict[str, Any]:
     """Run one trial and return its row (keys :data:`ROW_KEYS`; JSON-able).
@@ -58,11 +69,8 @@ def run_trial(method: str, n_candidates: int, trial: int, base_seed: int, config
     from rescam.inference.iterative import run_algorithm1
 
     cfg = config if isinstance(config, RescamConfig) else config_from_dict(config or {}, "experiment config")
-    spec = EXPERIMENT1 if language is None else (
-        language if isinstance(language, SimulationSpec) else SimulationSpec.model_validate(language))
-    dseed, seed = data_seed(base_seed, n_candidates, trial), trial_seed(base_seed, method, n_candidates, trial)
     start = time.perf_counter()
-    scenes = simulate(spec, n_candidates, dseed, per_concept)
+    spec, scenes, dseed, seed = trial_scenes(method, n_candidates, trial, base_seed, language, per_concept)
     result = run_algorithm1(scenes, cfg, method, seed=seed, data_seed=dseed)
     m = result.final.metrics
     return {
