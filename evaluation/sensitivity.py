@@ -48,27 +48,39 @@ def _run_length(df: pd.DataFrame) -> pd.Series:
     return df.apply(label, axis=1)
 
 
+def _setting(df: pd.DataFrame, run_length: pd.Series) -> pd.Series:
+    """The line of Fig. B1 a row belongs to: its run length, plus e of eq. (2)
+    (``distractor_max_distance``) when the grid varies it. Rows written before rows carried e read
+    'e = ?' only in a grid where e varies; otherwise e is left out of the label."""
+    e = df["distractor_max_distance"] if "distractor_max_distance" in df else pd.Series(None, index=df.index)
+    if e.dropna().nunique() <= 1:
+        return run_length
+    return run_length + e.map(lambda v: ", e = ?" if pd.isna(v) else f", e = {v:g} m")
+
+
 def conditions_table(df: pd.DataFrame) -> pd.DataFrame:
-    """Per condition x method x J: distance mean, run length, trials, and mean / sd / n per metric."""
-    df = df.assign(run_length=_run_length(df))
+    """Per condition x method x J: distance mean, run length, setting (the run length, plus e of eq.
+    (2) when the grid varies it), trials, and mean / sd / n per metric."""
+    length = _run_length(df)
+    df = df.assign(run_length=length, setting=_setting(df, length))
     records = []
     keys = ["condition", "method", "n_candidates"]
     for (cond, method, j), g in df.groupby(keys, sort=False):
         rec = {"condition": cond, "method": method, "J": int(j), "distance_mean": g["distance_mean"].iloc[0],
-               "run_length": g["run_length"].iloc[0], "trials": len(g)}
+               "run_length": g["run_length"].iloc[0], "setting": g["setting"].iloc[0], "trials": len(g)}
         for metric in METRICS:
             v = pd.to_numeric(g[metric], errors="coerce").dropna()
             rec.update({f"{metric}_mean": v.mean(), f"{metric}_sd": v.std(), f"{metric}_n": len(v)})
         records.append(rec)
-    return pd.DataFrame(records).sort_values(["method", "J", "run_length", "distance_mean"], kind="stable",
+    return pd.DataFrame(records).sort_values(["method", "J", "setting", "distance_mean"], kind="stable",
                                              ignore_index=True)
 
 
 def plot_fig_b1(table: pd.DataFrame, metric: str, path) -> Path:
-    """Fig. B1: mean ``metric`` (error bars = sd) against the distance mean, a line per run length
-    (and per method / J when there are several)."""
+    """Fig. B1: mean ``metric`` (error bars = sd) against the distance mean, a line per setting
+    (run length, and e when it varies; and per method / J when there are several)."""
     fig, ax = plt.subplots(figsize=(6, 3.6))
-    for (method, j, length), g in table.groupby(["method", "J", "run_length"], sort=False):
+    for (method, j, length), g in table.groupby(["method", "J", "setting"], sort=False):
         g = g.sort_values("distance_mean")
         several = table[["method", "J"]].drop_duplicates().shape[0] > 1
         label = f"{method}, J={j}, {length}" if several else length
@@ -83,11 +95,12 @@ def plot_fig_b1(table: pd.DataFrame, metric: str, path) -> Path:
 
 
 def trend_table(table: pd.DataFrame, near: float = 6.0) -> pd.DataFrame:
-    """Per method, J and run length: mean of each metric's condition means over distances <= ``near``
-    and > ``near`` (Appendix B: 'almost the same up to six, deteriorated beyond')."""
+    """Per method, J and setting (run length, and e when it varies): mean of each metric's condition
+    means over distances <= ``near`` and > ``near`` (Appendix B: 'almost the same up to six,
+    deteriorated beyond')."""
     records = []
-    for (method, j, length), g in table.groupby(["method", "J", "run_length"], sort=False):
-        rec = {"method": method, "J": j, "run_length": length}
+    for (method, j, length), g in table.groupby(["method", "J", "setting"], sort=False):
+        rec = {"method": method, "J": j, "setting": length}
         for metric in ("ari", "par"):
             col = g[f"{metric}_mean"]
             rec[f"{metric} d<={near:g}"] = col[g["distance_mean"] <= near].mean()
@@ -115,7 +128,7 @@ def conditions_fractions(df: pd.DataFrame) -> pd.DataFrame | None:
 
 
 def _summary_md(table: pd.DataFrame) -> str:
-    show = table[["condition", "method", "J", "distance_mean", "run_length", "trials"]].copy()
+    show = table[["condition", "method", "J", "distance_mean", "setting", "trials"]].copy()
     for metric, name in METRICS.items():
         show[name] = [("-" if n == 0 else f"{m:.3f} ± {_fmt(s)} (n={n})") for m, s, n in
                       zip(table[f"{metric}_mean"], table[f"{metric}_sd"], table[f"{metric}_n"])]

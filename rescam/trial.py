@@ -28,7 +28,7 @@ __all__ = ["trial_seed", "data_seed", "trial_scenes", "run_trial", "ROW_KEYS"]
 ROW_KEYS = ("method", "n_candidates", "trial", "seed", "data_seed", "ari", "par", "reference_accuracy",
             "n_concepts", "location_words", "par_by_word", "mu", "sd_distance", "mean_angles_deg",
             "kappa", "concept_sizes", "true_concepts", "distance_mean", "distance_sd", "num_warmup", "num_samples",
-            "mutual_information", "iteration_words", "object_words", "object_par", "object_par_by_word",
+            "distractor_max_distance", "mutual_information", "iteration_words", "object_words", "object_par", "object_par_by_word",
             "learned_object_words", "seconds", "phase_seconds")
 
 
@@ -83,6 +83,7 @@ def run_trial(method: str, n_candidates: int, trial: int, base_seed: int, config
         "true_concepts": [c.model_dump(mode="json") for c in spec.concepts],
         "distance_mean": spec.distance_mean, "distance_sd": spec.distance_sd,
         "num_warmup": cfg.inference.num_warmup, "num_samples": cfg.inference.num_samples,
+        "distractor_max_distance": cfg.model.distractor_max_distance,  # e of eq. (2)
         "mutual_information": [max(it.mutual_information) for it in result.iterations],
         "iteration_words": [it.concept_words for it in result.iterations],
         # ReSCAM+O (Table 12): eq. (25)'s word per recognised category, and its PAR; None otherwise

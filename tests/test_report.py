@@ -32,6 +32,7 @@ def make_row(method, j, trial, ari, par, ref, words=WORDS, mi_curve=(1.0, 1.5, 1
            "par_by_word": {w: (1.0 if w in words else 0.5) for w in WORDS}, "mu": 1.02, "sd_distance": 0.21,
            "mean_angles_deg": [90.0 * i for i in range(s)], "kappa": [12.0] * s, "concept_sizes": [19] * s,
            "true_concepts": TRUE, "distance_mean": 1.0, "distance_sd": 0.2, "num_warmup": 50, "num_samples": 100,
+           "distractor_max_distance": 5.0,
            "mutual_information": [] if method == "truewords" else list(mi_curve),
            "iteration_words": [], "object_words": None, "object_par": None, "object_par_by_word": None,
            "learned_object_words": None, "seconds": 2.0 + trial, "phase_seconds": {}}

@@ -42,10 +42,32 @@ def test_conditions_table_and_trend(grid):
     far = table[(table["distance_mean"] == 9.0) & (table["run_length"] == "burn-in 50 + 100")].iloc[0]
     assert far["ari_mean"] == pytest.approx(_ari(9, False)) and far["ari_sd"] == pytest.approx(0.01)
     assert far["trials"] == 3
-    trend = trend_table(table).set_index("run_length")
+    assert (table["setting"] == table["run_length"]).all()   # e does not vary here: not in the label
+    trend = trend_table(table).set_index("setting")
     assert trend.loc["burn-in 50 + 100", "ari d<=6"] == pytest.approx(0.9)
     assert trend.loc["burn-in 50 + 100", "ari d>6"] == pytest.approx(np.mean([_ari(d, False) for d in (7, 8, 9, 10)]))
     assert trend.loc["burn-in 500 + 1000", "ari d>6"] > trend.loc["burn-in 50 + 100", "ari d>6"]
+
+
+def test_settings_split_by_distractor_bound_when_it_varies(tmp_path):
+    """Rows that differ only in e of eq. (2) are separate lines of Fig. B1 (and of the trend); rows
+    without the field (written before rows carried it) beside one e value are one line."""
+    rows = []
+    for e, shift in ((5.0, 0.0), (15.0, -0.2), (None, 0.0)):
+        for d in (1, 8):
+            row = {"condition": f"d{d:02d}_e{e}", "method": "truewords", "n_candidates": 3, "trial": 0, "seed": 0,
+                   "distance_mean": float(d), "num_warmup": 50, "num_samples": 100, "ari": 0.9 + shift,
+                   "par": 1.0, "reference_accuracy": 1.0}
+            if e is not None:
+                row["distractor_max_distance"] = e
+            rows.append(row)
+    varied = conditions_table(pd.DataFrame(rows))
+    assert set(varied["setting"]) == {"burn-in 50 + 100, e = 5 m", "burn-in 50 + 100, e = 15 m",
+                                      "burn-in 50 + 100, e = ?"}
+    trend = trend_table(varied).set_index("setting")
+    assert trend.loc["burn-in 50 + 100, e = 15 m", "ari d>6"] == pytest.approx(0.7)
+    one = conditions_table(pd.DataFrame([r for r in rows if r.get("distractor_max_distance") != 15.0]))
+    assert set(one["setting"]) == {"burn-in 50 + 100"}
 
 
 def test_conditions_report_links_fig_b1(grid):
