@@ -6,10 +6,12 @@ repeats methods x J x trials per named condition; each row carries its ``conditi
 :func:`write_conditions_report` writes ``report.md`` with
 
 * mean ± sd (n) of ARI, PAR and reference accuracy per condition x method x J (``conditions.csv``);
-* Fig. B1 (``figB1_ari.png``, ``figB1_par.png``): the mean (error bars = sd) against the distance
-  mean, one line per run length (burn-in + iterations), when the distance mean varies;
-* the trend Appendix B describes, as numbers: per run length, the mean of each metric over the
-  distances up to ``near`` (default 6 m) and beyond it, and per distance which run length is higher;
+* Fig. B1 (``figB1_ari.png``, ``figB1_par.png``, and ``figB1_reference.png`` for reference
+  accuracy, which the paper does not plot): the mean (error bars = sd) against the distance
+  mean, one line per setting (the run length, burn-in + iterations, and e of eq. (2) when the grid
+  varies it), when the distance mean varies;
+* the trend Appendix B describes, as numbers: per setting, the mean of each metric over the
+  distances up to ``near`` (default 6 m) and beyond it;
 * per condition, the fractions of trials with every location word exact and with the true number
   of concepts (:func:`conditions_fractions`, the columns of the Experiment I report's Table 10
   section), when the rows carry the learned words (e.g. ``configs/experiment1_per.toml``, which
@@ -33,7 +35,8 @@ __all__ = ["has_conditions", "conditions_table", "conditions_fractions", "plot_f
            "write_conditions_report"]
 
 METRICS = {"ari": "ARI", "par": "PAR", "reference_accuracy": "reference accuracy"}
-FIG_B1 = {"ari": "figB1_ari.png", "par": "figB1_par.png"}
+# Fig. B1 (A: ARI, B: PAR) and, beyond the paper, reference accuracy against the distance
+FIG_B1 = {"ari": "figB1_ari.png", "par": "figB1_par.png", "reference_accuracy": "figB1_reference.png"}
 
 
 def has_conditions(df: pd.DataFrame) -> bool:
@@ -101,7 +104,7 @@ def trend_table(table: pd.DataFrame, near: float = 6.0) -> pd.DataFrame:
     records = []
     for (method, j, length), g in table.groupby(["method", "J", "setting"], sort=False):
         rec = {"method": method, "J": j, "setting": length}
-        for metric in ("ari", "par"):
+        for metric in METRICS:
             col = g[f"{metric}_mean"]
             rec[f"{metric} d<={near:g}"] = col[g["distance_mean"] <= near].mean()
             rec[f"{metric} d>{near:g}"] = col[g["distance_mean"] > near].mean()

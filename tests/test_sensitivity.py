@@ -47,6 +47,7 @@ def test_conditions_table_and_trend(grid):
     assert trend.loc["burn-in 50 + 100", "ari d<=6"] == pytest.approx(0.9)
     assert trend.loc["burn-in 50 + 100", "ari d>6"] == pytest.approx(np.mean([_ari(d, False) for d in (7, 8, 9, 10)]))
     assert trend.loc["burn-in 500 + 1000", "ari d>6"] > trend.loc["burn-in 50 + 100", "ari d>6"]
+    assert trend.loc["burn-in 50 + 100", "reference_accuracy d>6"] == pytest.approx(0.9)
 
 
 def test_settings_split_by_distractor_bound_when_it_varies(tmp_path):
@@ -74,7 +75,8 @@ def test_conditions_report_links_fig_b1(grid):
     path = write_report(grid)
     text = path.read_text()
     assert "Fig. B1" in text and "(figB1_ari.png)" in text and "(figB1_par.png)" in text
-    for name in ("figB1_ari.png", "figB1_par.png", "conditions.csv"):
+    assert "(figB1_reference.png)" in text
+    for name in ("figB1_ari.png", "figB1_par.png", "figB1_reference.png", "conditions.csv"):
         assert (path.parent / name).stat().st_size > 0
     assert len(pd.read_csv(path.parent / "conditions.csv")) == 20
 
