@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Optional
 
@@ -27,16 +28,25 @@ def simulate(
     candidates: int = typer.Option(3, help="J, the number of candidate reference objects per scene."),
     seed: int = typer.Option(0, help="Random seed; the same seed writes the same file."),
     out: Path = typer.Option(..., help="Scene file to write (rescam-scenes/1 JSON)."),
+    distance_mean: Optional[float] = typer.Option(
+        None, help="Mean distance to the reference object in metres (default: Table 4's 1.0; Appendix B "
+                   "varies it from 1 to 10)."),
 ):
     """Write a simulated data set (Tables 4-7, Fig. 7) in the rescam-scenes/1 format."""
-    from rescam.scenes import save_scenes, simulate_experiment1, simulate_experiment2
+    from rescam.scenes import save_scenes
+    from rescam.scenes.simulate import EXPERIMENT1, EXPERIMENT2, simulate as simulate_scenes
 
     try:
         if candidates < 1:
             raise ValueError(f"--candidates: must be >= 1, got {candidates}")
         if experiment not in (1, 2):
             raise ValueError(f"--experiment: must be 1 or 2, got {experiment}")
-        scenes = (simulate_experiment1 if experiment == 1 else simulate_experiment2)(candidates, seed)
+        spec = EXPERIMENT1 if experiment == 1 else EXPERIMENT2
+        if distance_mean is not None:
+            if not math.isfinite(distance_mean) or distance_mean <= 0:
+                raise ValueError(f"--distance-mean: must be a finite number > 0, got {distance_mean}")
+            spec = spec.model_copy(update={"distance_mean": float(distance_mean)})
+        scenes = simulate_scenes(spec, candidates, seed, 19)
     except _USER_ERRORS as err:
         _fail(err)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -5,6 +5,7 @@ import json
 import math
 
 import arviz as az
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -124,6 +125,29 @@ def test_simulate_rejects_zero_candidates(tmp_path):
     out = tmp_path / "x.json"
     res = runner.invoke(app, ["simulate", "--candidates", "0", "--out", str(out)])
     assert_one_line_error(res, "--candidates", out)
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "nan"])
+def test_simulate_rejects_a_bad_distance_mean(tmp_path, value):
+    out = tmp_path / "x.json"
+    res = runner.invoke(app, ["simulate", "--distance-mean", value, "--out", str(out)])
+    assert_one_line_error(res, "--distance-mean", out)
+
+
+def test_simulate_distance_mean_moves_only_the_references(tmp_path):
+    """Appendix B's data: references at N(10, 0.2^2) m, distractors still U(0.1, 5) m; without the
+    option the file is Table 4's (the same as simulate_experiment1 with that seed)."""
+    from rescam.scenes import load_scenes
+
+    far, near = tmp_path / "d10.json", tmp_path / "d1.json"
+    for path, extra in ((far, ["--distance-mean", "10"]), (near, [])):
+        res = runner.invoke(app, ["simulate", "--seed", "5", "--out", str(path), *extra])
+        assert res.exit_code == 0, res.output
+    scenes = load_scenes(far).scenes
+    refs = [sc.candidates[sc.truth.reference].distance for sc in scenes]
+    others = [c.distance for sc in scenes for j, c in enumerate(sc.candidates) if j != sc.truth.reference]
+    assert abs(np.mean(refs) - 10.0) < 0.1 and max(others) <= 5.0     # sd 0.2 / sqrt(76) = 0.023
+    assert load_scenes(near).model_dump() == simulate_experiment1(3, 5).model_dump()
 
 
 FAST = "[inference]\nnum_warmup = 15\nnum_samples = 15\nnum_chains = 2\n"
