@@ -53,10 +53,13 @@ def _run_length(df: pd.DataFrame) -> pd.Series:
 
 def _setting(df: pd.DataFrame, run_length: pd.Series) -> pd.Series:
     """The line of Fig. B1 a row belongs to: its run length, plus e of eq. (2)
-    (``distractor_max_distance``) when the grid varies it. Rows written before rows carried e read
-    'e = ?' only in a grid where e varies; otherwise e is left out of the label."""
+    (``distractor_max_distance``) when the grid has several e at one distance. An e that changes
+    only with the distance (``configs/appendixB_distractors.toml``) stays out of the label, so the
+    distances still form one line. Rows written before rows carried e read 'e = ?' only in a grid
+    where e varies; otherwise e is left out of the label."""
     e = df["distractor_max_distance"] if "distractor_max_distance" in df else pd.Series(None, index=df.index)
-    if e.dropna().nunique() <= 1:
+    per_distance = e.fillna(-1.0).groupby(df["distance_mean"]).nunique() if "distance_mean" in df else None
+    if e.dropna().nunique() <= 1 or (per_distance is not None and per_distance.max() <= 1):
         return run_length
     return run_length + e.map(lambda v: ", e = ?" if pd.isna(v) else f", e = {v:g} m")
 

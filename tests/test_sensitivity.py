@@ -52,7 +52,8 @@ def test_conditions_table_and_trend(grid):
 
 def test_settings_split_by_distractor_bound_when_it_varies(tmp_path):
     """Rows that differ only in e of eq. (2) are separate lines of Fig. B1 (and of the trend); rows
-    without the field (written before rows carried it) beside one e value are one line."""
+    without the field (written before rows carried it) beside one e value are one line, and so is
+    an e that changes only with the distance."""
     rows = []
     for e, shift in ((5.0, 0.0), (15.0, -0.2), (None, 0.0)):
         for d in (1, 8):
@@ -69,6 +70,9 @@ def test_settings_split_by_distractor_bound_when_it_varies(tmp_path):
     assert trend.loc["burn-in 50 + 100, e = 15 m", "ari d>6"] == pytest.approx(0.7)
     one = conditions_table(pd.DataFrame([r for r in rows if r.get("distractor_max_distance") != 15.0]))
     assert set(one["setting"]) == {"burn-in 50 + 100"}
+    moving = [dict(r, distractor_max_distance=r["distance_mean"] + 4) for r in rows if "distractor_max_distance" in r
+              and r["distractor_max_distance"] == 5.0]      # e = d + 4: one e per distance, one line
+    assert set(conditions_table(pd.DataFrame(moving))["setting"]) == {"burn-in 50 + 100"}
 
 
 def test_conditions_report_links_fig_b1(grid):
