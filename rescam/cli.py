@@ -46,7 +46,7 @@ def simulate(
             if not math.isfinite(distance_mean) or distance_mean <= 0:
                 raise ValueError(f"--distance-mean: must be a finite number > 0, got {distance_mean}")
             spec = spec.model_copy(update={"distance_mean": float(distance_mean)})
-        scenes = simulate_scenes(spec, candidates, seed, 19)
+        scenes = simulate_scenes(spec, candidates, seed)
     except _USER_ERRORS as err:
         _fail(err)
     out.parent.mkdir(parents=True, exist_ok=True)
