@@ -380,7 +380,12 @@ def _local_pool(fn: TrialFn, jobs: Jobs, workers: int) -> Iterator[tuple[Cell, F
                 pool = _new_pool(workers)
             while todo and len(running) < workers:
                 cell, kwargs = todo.pop()
-                running[pool.submit(fn, **kwargs)] = (cell, pool)
+                try:
+                    running[pool.submit(fn, **kwargs)] = (cell, pool)
+                except BrokenProcessPool:  # a worker died since the last wait: this pool takes no more work
+                    todo.append((cell, kwargs))    # never started: it goes to the fresh pool
+                    pool.shutdown(cancel_futures=True)
+                    pool = _new_pool(workers)
             done, _ = wait(running, return_when=FIRST_COMPLETED)
             broken = False
             for fut in done:

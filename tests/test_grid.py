@@ -12,6 +12,8 @@ import signal
 import subprocess
 import sys
 import time
+from concurrent.futures import Future
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import pandas as pd
@@ -358,6 +360,40 @@ def test_sub_grid_runs_only_its_cells_and_the_full_grid_completes_it(tmp_path):
                         env={TRIAL_FN_ENV: "_grid_trials:fake_trial"})
     assert res.exit_code == 0, res.output
     assert {(r["method"], r["n_candidates"]) for r in read_rows(tmp_path / "d")} == {("truewords", 3)}
+
+
+class _FakePool:
+    """Runs each trial at submit; after ``refuse_after`` submits it refuses, as a ProcessPoolExecutor
+    does once a worker has died and its management thread has marked the pool broken."""
+
+    def __init__(self, refuse_after=None):
+        self.refuse_after, self.submitted, self.shut = refuse_after, 0, False
+
+    def submit(self, fn, **kwargs):
+        if self.refuse_after is not None and self.submitted >= self.refuse_after:
+            raise BrokenProcessPool("a child process terminated abruptly")
+        self.submitted += 1
+        fut = Future()
+        fut.set_result(fn(**kwargs))
+        return fut
+
+    def shutdown(self, cancel_futures=False):
+        self.shut = True
+
+
+def test_a_pool_that_breaks_between_waits_takes_no_trial_with_it(monkeypatch):
+    """The race behind a flaky CI run: a worker dies after the last wait() returned, so the next
+    submit itself raises BrokenProcessPool. The unstarted trial must go to a fresh pool, not end
+    the grid."""
+    import rescam.grid as grid
+
+    pools = [_FakePool(refuse_after=1), _FakePool()]
+    made = []
+    monkeypatch.setattr(grid, "_new_pool", lambda workers: made.append(pools[len(made)]) or made[-1])
+    jobs = [(Cell("mi", 3, t), {"x": t}) for t in range(4)]
+    out = list(grid._local_pool(lambda x: 10 * x, jobs, workers=2))
+    assert sorted((cell.trial, fut.result()) for cell, fut in out) == [(0, 0), (1, 10), (2, 20), (3, 30)]
+    assert len(made) == 2 and made[0].shut and made[0].submitted == 1 and made[1].submitted == 3
 
 
 def test_a_dying_worker_fails_only_the_trials_in_flight(tmp_path, monkeypatch):
