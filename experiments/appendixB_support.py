@@ -40,14 +40,17 @@ def forced_share(scenes, e: float) -> float:
 def support_table(config: Path) -> list[dict]:
     exp = load_experiment(config)
     table = exp.experiment
-    rows = []
+    rows, done = [], {}   # conditions that differ only in the run length share their data: count once
     for cond in exp.conditions or [None]:
         name = cond.name if cond else ""
         cfg, lang = exp.settings(name)
         e = cfg.model.distractor_max_distance
         for j in table.candidates:
-            shares = [forced_share(trial_scenes(table.methods[0], j, t, table.base_seed, lang,
-                                                table.per_concept)[1], e) for t in range(table.trials)]
+            key = (lang.model_dump_json() if lang else "", e, j)
+            if key not in done:
+                done[key] = [forced_share(trial_scenes(table.methods[0], j, t, table.base_seed, lang,
+                                                       table.per_concept)[1], e) for t in range(table.trials)]
+            shares = done[key]
             rows.append({"condition": name, "J": j, "distance_mean": lang.distance_mean if lang else None,
                          "e": e, "mean": np.mean(shares), "min": np.min(shares), "max": np.max(shares),
                          "trials": len(shares)})
