@@ -42,7 +42,7 @@ from rescam.scenes.schema import SceneSet
 from .estimate import point_estimate
 from .fit import Fit, draws, fit
 from .mutual_information import (SELECTIONS, location_word_ids, mutual_information, object_mutual_information,
-                                 plugin_mutual_information, type_mutual_information)
+                                 object_plugin_mutual_information, plugin_mutual_information, type_mutual_information)
 
 __all__ = ["Method", "METHODS", "get_method", "Iteration", "Algorithm1Result", "run_algorithm1",
            "LOCATION_CLASS", "PHASES"]
@@ -228,13 +228,13 @@ def list_scores(result: Fit, ids: np.ndarray, selection: str = "eq16", vocabs=No
     """I^R (eq. 16) of every list, from its own posterior draws; with ReSCAM+O I^O + I^R (Sec. 4.3).
 
     ``selection`` ``"types"`` / ``"plugin"`` score by another reading of the mutual information
-    (:mod:`~rescam.inference.mutual_information`; ReSCAM only; ``"types"`` needs ``vocabs`` to
-    tell words from padding)."""
+    (:mod:`~rescam.inference.mutual_information`; ``"types"`` is ReSCAM only and needs ``vocabs``
+    to tell words from padding; ``"plugin"`` with ReSCAM+O adds the object words' plug-in MI)."""
     if selection not in SELECTIONS:
         raise ValueError(f"iterative.selection: {selection!r} is not one of {', '.join(SELECTIONS)}")
-    if selection != "eq16" and "C_O" in result.samples:
-        raise ValueError(f"iterative.selection: {selection!r} is implemented for ReSCAM only; "
-                         "ReSCAM+O selects by eq. (16) (I^O + I^R)")
+    if selection == "types" and "C_O" in result.samples:
+        raise ValueError("iterative.selection: 'types' is implemented for ReSCAM only; "
+                         "ReSCAM+O selects by 'eq16' (I^O + I^R) or 'plugin'")
     scores = []
     for k in range(ids.shape[0]):
         s, _ = draws(result, k)
@@ -245,7 +245,9 @@ def list_scores(result: Fit, ids: np.ndarray, selection: str = "eq16", vocabs=No
             score = plugin_mutual_information(s["C"], s["z"], ids[k], s["phi"].shape[-1])
         else:
             score = mutual_information(s["C"], s["z"], s["phi"], ids[k])
-        if "C_O" in s:
+        if "C_O" in s and selection == "plugin":
+            score += object_plugin_mutual_information(s["C_O"], s["z_O"], s["z"], ids[k], s["phi_O"].shape[-1])
+        elif "C_O" in s:
             score += object_mutual_information(s["C_O"], s["z_O"], s["z"], s["phi_O"], ids[k])
         scores.append(score)
     return scores

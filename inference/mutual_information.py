@@ -15,7 +15,9 @@ Two other readings of "the mutual information between concepts and location word
 
 - ``types``: the mutual information of p(w, s) proportional to N_s phi_s(w) over word *types*
   (the list's real words), the first line of eq. (16) summed over (w, s) pairs instead of scenes;
-- ``plugin``: the mutual information of the scenes' (C_n, w_{n z_n}) pairs, counted per draw.
+- ``plugin``: the mutual information of the scenes' (C_n, w_{n z_n}) pairs, counted per draw;
+  with ReSCAM+O the same count over (C^O_n, w_{n z^O_n}) is added (I^O + I^R of Sec. 4.3, read
+  the same way).
 
 Eq. (16) as written weighs each scene by phi_s of its word, so it rewards lists whose location
 words are concentrated on few types; under recognition noise a fragment shared by a word's
@@ -28,7 +30,8 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["mutual_information", "mutual_information_draws", "object_mutual_information", "location_word_ids",
-           "type_mutual_information", "plugin_mutual_information", "SELECTIONS"]
+           "type_mutual_information", "plugin_mutual_information", "object_plugin_mutual_information",
+           "SELECTIONS"]
 
 #: The values of ``iterative.selection``: eq. (16) as written, and the two readings above.
 SELECTIONS = ("eq16", "types", "plugin")
@@ -95,11 +98,21 @@ def type_mutual_information(C, phi, real) -> float:
     return float(np.mean(_mi_of_joint(joint)))
 
 
-def plugin_mutual_information(C, z, words, vocab_size: int) -> float:
+def plugin_mutual_information(C, z, words, vocab_size: int, mask=None) -> float:
     """``plugin`` (module docstring): the scenes' (C_n, w_{n z_n}) counts per draw -> posterior
-    mean. ``C``, ``z`` [D, N], ``words`` [N, T] ids below ``vocab_size``."""
+    mean. ``C``, ``z`` [D, N], ``words`` [N, T] ids below ``vocab_size``. ``mask`` [D, N]
+    (optional) leaves scenes out of a draw's table: the object half of ReSCAM+O's score skips the
+    scenes without an object word, as :func:`object_mutual_information` does."""
     C, w = np.asarray(C), location_word_ids(np.asarray(words), np.asarray(z))
     D, N = C.shape
+    keep = np.ones((D, N)) if mask is None else np.asarray(mask, np.float64)
+    weight = keep / np.maximum(keep.sum(axis=1, keepdims=True), 1.0)      # each draw's table sums to 1
     counts = np.zeros((D, int(C.max()) + 1, vocab_size))
-    np.add.at(counts, (np.repeat(np.arange(D), N), C.ravel(), w.ravel()), 1.0 / N)
+    np.add.at(counts, (np.repeat(np.arange(D), N), C.ravel(), w.ravel()), weight.ravel())
     return float(np.mean(_mi_of_joint(counts)))
+
+
+def object_plugin_mutual_information(C_O, z_O, z, words, vocab_size: int) -> float:
+    """``plugin`` for the object half of ReSCAM+O's score (Sec. 4.3): the plug-in MI of the
+    scenes' (C^O_n, w_{n z^O_n}) pairs, scenes without an object word (z^O = z^R) left out."""
+    return plugin_mutual_information(C_O, z_O, words, vocab_size, mask=np.asarray(z_O) != np.asarray(z))

@@ -192,3 +192,31 @@ def test_selection_setting_changes_the_score_of_step_iii(scenes):
     for (scores, k, plugin, eq16), it in zip(seen, run.iterations):
         assert scores == plugin == it.mutual_information and k == it.selected == int(np.argmax(plugin))
         assert not np.allclose(plugin, eq16)          # a different score, not eq. (16) renamed
+
+
+def test_plugin_selection_with_rescam_o_adds_the_object_words(scenes):
+    """iterative.selection = "plugin" with ReSCAM+O: each list scores I^R + I^O read the plug-in
+    way, the object half over the scenes that have an object word; "types" is refused by key."""
+    from rescam.inference.mutual_information import object_plugin_mutual_information
+
+    cfg = load_config(overrides={**SMALL, "iterative": {**SMALL["iterative"], "selection": "plugin"}})
+    exp2 = simulate_experiment2(2, seed=5, per_concept=4)
+    seen = []
+
+    def on_lists(g, fit, ids, vocabs, scores, k):
+        halves = []
+        for j in range(ids.shape[0]):
+            d, _ = draws(fit, j)
+            v = len(vocabs[j])
+            halves.append((plugin_mutual_information(d["C"], d["z"], ids[j], v),
+                           object_plugin_mutual_information(d["C_O"], d["z_O"], d["z"], ids[j], v)))
+        seen.append((list(scores), k, halves))
+        with pytest.raises(ValueError, match="iterative.selection: 'types' is implemented for ReSCAM only"):
+            list_scores(fit, ids, "types", vocabs)
+
+    run = run_algorithm1(exp2, cfg, "rescam+o", seed=3, on_lists=on_lists)
+    assert len(seen) == len(run.iterations) == 2
+    for (scores, k, halves), it in zip(seen, run.iterations):
+        assert scores == pytest.approx([r + o for r, o in halves], rel=1e-12)
+        assert any(o > 0 for _, o in halves)                 # the object half is there, not zero
+        assert k == it.selected == int(np.argmax(scores))

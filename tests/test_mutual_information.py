@@ -130,3 +130,22 @@ def test_other_readings_ignore_variants_that_eq16_penalises():
     assert mutual_information(C, z, phi_for(variants), variants) < mutual_information(C, z, phi_for(one), one)
     assert plugin_mutual_information(C, z, variants, 4) == pytest.approx(plugin_mutual_information(C, z, one, 4))
     assert plugin_mutual_information(C, z, one, 4) == pytest.approx(np.log(2))
+
+
+def test_plugin_mask_drops_scenes_from_each_draws_table():
+    """ReSCAM+O's object half (``object_plugin_mutual_information``): scenes without an object
+    word (z^O = z^R) are left out of each draw's (C^O, w_{n z^O_n}) table, and the rest is the
+    contingency MI scikit-learn gives on the kept scenes alone."""
+    from sklearn.metrics import mutual_info_score
+
+    from rescam.inference.mutual_information import object_plugin_mutual_information
+
+    rng = np.random.default_rng(5)
+    D, N, K, V, T = 3, 40, 4, 9, 3
+    C_O, z_O, z = rng.integers(0, K, (D, N)), rng.integers(0, T, (D, N)), rng.integers(0, T, (D, N))
+    words = rng.integers(0, V, (N, T))
+    keep = z_O != z
+    want = np.mean([mutual_info_score(C_O[d][keep[d]], words[np.arange(N), z_O[d]][keep[d]]) for d in range(D)])
+    got = object_plugin_mutual_information(C_O, z_O, z, words, V)
+    assert got == pytest.approx(want, rel=1e-10)
+    assert got != pytest.approx(plugin_mutual_information(C_O, z_O, words, V))   # the mask matters here
