@@ -245,10 +245,10 @@ def list_scores(result: Fit, ids: np.ndarray, selection: str = "eq16", vocabs=No
             score = plugin_mutual_information(s["C"], s["z"], ids[k], s["phi"].shape[-1])
         else:
             score = mutual_information(s["C"], s["z"], s["phi"], ids[k])
-        if "C_O" in s and selection == "plugin":
-            score += object_plugin_mutual_information(s["C_O"], s["z_O"], s["z"], ids[k], s["phi_O"].shape[-1])
-        elif "C_O" in s:
-            score += object_mutual_information(s["C_O"], s["z_O"], s["z"], s["phi_O"], ids[k])
+        if "C_O" in s:      # ReSCAM+O: + I^O, read the same way as I^R
+            score += (object_plugin_mutual_information(s["C_O"], s["z_O"], s["z"], ids[k], s["phi_O"].shape[-1])
+                      if selection == "plugin" else
+                      object_mutual_information(s["C_O"], s["z_O"], s["z"], s["phi_O"], ids[k]))
         scores.append(score)
     return scores
 
