@@ -99,6 +99,33 @@ def test_shipped_configs():
     assert not set(madeup.language.object_words) & set(exp2.language.object_words)
 
 
+@pytest.mark.parametrize("name, changed", [
+    ("experiment2_selection", {"plugin": {"iterative": {"selection": "plugin"}}}),
+    ("experiment2_beam", {"beam96_eq16": {"segmentation": {"max_paths": 96}},
+                          "beam96_plugin": {"segmentation": {"max_paths": 96}, "iterative": {"selection": "plugin"}}}),
+])
+def test_experiment2_comparisons_are_paired_with_the_grid(name, changed):
+    """The comparison configs' rows are read against Experiment II's own rows (docs/rescam_o.md):
+    same base seed, language and per-concept count, so the same scenes and random streams, and
+    each condition differs from the paper's settings only in the keys it names."""
+    grid = load_experiment(REPO / "configs/experiment2.toml")
+    exp = load_experiment(REPO / f"configs/{name}.toml")
+    assert exp.language == grid.language and exp.experiment.base_seed == grid.experiment.base_seed
+    assert exp.experiment.per_concept == grid.experiment.per_concept and exp.rescam == grid.rescam
+    assert set(exp.experiment.methods) <= set(grid.experiment.methods)
+    assert {c.name for c in exp.conditions} == set(changed)
+    paper = grid.rescam.model_dump()
+    for cond, keys in changed.items():
+        cfg, lang = exp.settings(cond)
+        assert lang == grid.language
+        got = cfg.model_dump()
+        for section, values in keys.items():
+            assert {k: got[section][k] for k in values} == values
+            assert {k: v for k, v in got[section].items() if k not in values} == \
+                {k: v for k, v in paper[section].items() if k not in values}
+        assert {k: v for k, v in got.items() if k not in keys} == {k: v for k, v in paper.items() if k not in keys}
+
+
 def test_experiment_toml_round_trip(tmp_path):
     exp = experiment_from_dict({"experiment": _table(per_concept=4),
                                 "language": six_concepts_spec().model_dump(mode="json")})
