@@ -50,11 +50,13 @@ def spelled_segments(corpus, vocab: Vocabulary, n: int) -> set[tuple[int, ...]]:
 def count(transcripts, best_strings, corpus, vocab, words) -> dict[str, list[int]]:
     """Per word: [scenes saying it, of them 1-best right, 1-best right and a segment, a segment]."""
     out = {w: [0, 0, 0, 0] for w in words}
+    phonemes = {w: " ".join(romaji_to_phonemes(w)) for w in words}      # spelled once, not per scene
+    units = {w: word_units(w, vocab) for w in words}
     for n, (said, best) in enumerate(zip(transcripts, best_strings)):
         segs = spelled_segments(corpus, vocab, n)
         for w in set(said) & set(words):
-            right = " ".join(romaji_to_phonemes(w)) in best
-            found = word_units(w, vocab) in segs
+            right = phonemes[w] in best
+            found = units[w] in segs
             c = out[w]
             c[0] += 1
             c[1] += right

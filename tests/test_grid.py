@@ -114,16 +114,12 @@ def test_experiment2_comparisons_are_paired_with_the_grid(name, changed):
     assert exp.experiment.per_concept == grid.experiment.per_concept and exp.rescam == grid.rescam
     assert set(exp.experiment.methods) <= set(grid.experiment.methods)
     assert {c.name for c in exp.conditions} == set(changed)
-    paper = grid.rescam.model_dump()
     for cond, keys in changed.items():
         cfg, lang = exp.settings(cond)
-        assert lang == grid.language
-        got = cfg.model_dump()
+        expected = grid.rescam.model_dump()          # the paper's settings with the named keys replaced
         for section, values in keys.items():
-            assert {k: got[section][k] for k in values} == values
-            assert {k: v for k, v in got[section].items() if k not in values} == \
-                {k: v for k, v in paper[section].items() if k not in values}
-        assert {k: v for k, v in got.items() if k not in keys} == {k: v for k, v in paper.items() if k not in keys}
+            expected[section].update(values)
+        assert lang == grid.language and cfg.model_dump() == expected
 
 
 def test_experiment_toml_round_trip(tmp_path):
