@@ -12,6 +12,12 @@ repeats methods x J x trials per named condition; each row carries its ``conditi
   varies it), when the distance mean varies;
 * the trend Appendix B describes, as numbers: per setting, the mean of each metric over the
   distances up to ``near`` (default 6 m) and beyond it;
+* the settings compared on the same trials (:func:`paired_table`): a condition's seeds ignore the
+  condition, so the rows of two settings at one distance with the same (trial, seed) saw the same
+  scenes and lattices; per distance, and pooled over the distances up to ``near`` and beyond it,
+  the mean difference of each metric from the baseline setting (the shortest run), how many pairs
+  it rose / tied / fell in, and the two-sided Wilcoxon signed-rank p-value
+  (``scipy.stats.wilcoxon``; '-' where every difference is zero);
 * per condition, the fractions of trials with every location word exact and with the true number
   of concepts (:func:`conditions_fractions`, the columns of the Experiment I report's Table 10
   section), when the rows carry the learned words (e.g. ``configs/experiment1_per.toml``, which
@@ -26,13 +32,15 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+from scipy.stats import wilcoxon  # noqa: E402
 
 from rescam.evaluation.figures import save_figure  # noqa: E402
 from rescam.evaluation.report import MAJOR_SHARE, _fmt, _md, learning_fractions  # noqa: E402  (imported lazily)
 
 __all__ = ["has_conditions", "conditions_table", "conditions_fractions", "plot_fig_b1", "trend_table",
-           "write_conditions_report"]
+           "paired_table", "write_conditions_report"]
 
 METRICS = {"ari": "ARI", "par": "PAR", "reference_accuracy": "reference accuracy"}
 # Fig. B1 (A: ARI, B: PAR) and, beyond the paper, reference accuracy against the distance
@@ -115,6 +123,65 @@ def trend_table(table: pd.DataFrame, near: float = 6.0) -> pd.DataFrame:
     return pd.DataFrame(records)
 
 
+def _baseline_order(df: pd.DataFrame) -> list[str]:
+    """The settings, shortest run first (then smallest e of eq. (2), then by name): the first is
+    the baseline of :func:`paired_table`."""
+    zero = pd.Series(0, index=df.index)
+    key = pd.DataFrame({"setting": df["setting"],
+                        "length": pd.to_numeric(df.get("num_warmup", zero), errors="coerce").fillna(0)
+                        + pd.to_numeric(df.get("num_samples", zero), errors="coerce").fillna(0),
+                        "e": pd.to_numeric(df["distractor_max_distance"], errors="coerce").fillna(-1.0)
+                        if "distractor_max_distance" in df else 0.0})
+    first = key.groupby("setting").min().reset_index()
+    return list(first.sort_values(["length", "e", "setting"])["setting"])
+
+
+def _paired_record(a: pd.DataFrame, b: pd.DataFrame, metric: str) -> dict:
+    """Mean of ``b - a`` over the pairs, rises / ties / falls, and the Wilcoxon p-value."""
+    diff = (pd.to_numeric(b[metric], errors="coerce") - pd.to_numeric(a[metric], errors="coerce")).dropna()
+    rounded = diff.round(9)          # a tie is a tie, not a float's last digit
+    p = np.nan
+    if (rounded != 0).any():
+        p = float(wilcoxon(rounded, zero_method="zsplit").pvalue)
+    return {f"{metric} diff": diff.mean() if len(diff) else np.nan,
+            f"{metric} up/tie/down": f"{int((rounded > 0).sum())}/{int((rounded == 0).sum())}/{int((rounded < 0).sum())}",
+            f"{metric} p": p}
+
+
+def paired_table(df: pd.DataFrame, near: float = 6.0) -> pd.DataFrame | None:
+    """Each setting against the baseline (the shortest run) on the same trials (module docstring):
+    per method, J and distance, and pooled over distances <= ``near`` and > ``near``; None when the
+    grid has one setting or no distance. Rows pair on (method, J, distance, trial, seed)."""
+    if "distance_mean" not in df or "trial" not in df:
+        return None
+    length = _run_length(df)
+    df = df.assign(setting=_setting(df, length))
+    order = _baseline_order(df)
+    if len(order) < 2:
+        return None
+    key = ["method", "n_candidates", "distance_mean", "trial", "seed"]
+    base = df[df["setting"] == order[0]].drop_duplicates(key, keep="last").set_index(key)
+    records = []
+    for setting in order[1:]:
+        other = df[df["setting"] == setting].drop_duplicates(key, keep="last").set_index(key)
+        common = base.index.intersection(other.index)
+        a, b = base.loc[common].reset_index(), other.loc[common].reset_index()
+        groups = [(f"{d:g}", a["distance_mean"] == d) for d in sorted(a["distance_mean"].unique())]
+        groups += [(f"<= {near:g}", a["distance_mean"] <= near), (f"> {near:g}", a["distance_mean"] > near)]
+        for (method, j), in_cell in a.groupby(["method", "n_candidates"]).groups.items():
+            cell = a.index.isin(in_cell)
+            for label, mask in groups:
+                sel = cell & mask.to_numpy()
+                if not sel.any():
+                    continue
+                rec = {"method": method, "J": int(j), "setting": setting, "baseline": order[0],
+                       "distance": label, "pairs": int(sel.sum())}
+                for metric in METRICS:
+                    rec.update(_paired_record(a[sel], b[sel], metric))
+                records.append(rec)
+    return pd.DataFrame(records)
+
+
 #: Row fields :func:`~rescam.evaluation.report.learning_fractions` reads.
 _WORD_FIELDS = ("location_words", "true_concepts", "concept_sizes", "n_concepts")
 
@@ -165,6 +232,17 @@ def write_conditions_report(directory: Path, df: pd.DataFrame, out: Path, near: 
             sections.append(f"- {METRICS[metric]}: ![{METRICS[metric]}]({name})")
         sections.append(f"\n## Trend (mean of the condition means, distances <= {near:g} m and beyond)\n")
         sections.append(_md(trend_table(table, near)))
+    paired = paired_table(df, near)
+    if paired is not None and not paired.empty:
+        paired.to_csv(out / "paired.csv", index=False)
+        sections += [f"\n## Settings paired on the same trials (each against {paired['baseline'].iloc[0]}; "
+                     "also paired.csv)\n",
+                     "A condition's seeds ignore the condition, so two settings' rows with the same trial saw the "
+                     "same scenes and lattices. diff: mean of (setting - baseline) over the pairs; up/tie/down: "
+                     "pairs in which the setting scored higher / the same / lower; p: two-sided Wilcoxon "
+                     "signed-rank test of the differences (zero differences split, '-' where all are zero), "
+                     "not corrected for the number of rows.\n",
+                     _md(paired.drop(columns="baseline"))]
     path = out / "report.md"
     path.write_text("\n".join(sections) + "\n")
     return path

@@ -113,3 +113,50 @@ def test_conditions_report_counts_exact_words_and_concepts_per_condition(tmp_pat
     assert fractions.loc["per020", "major_concept_count"] == 1.0      # 2 of 95 scenes < 5 %
     text = path.read_text()
     assert "Learned words and concepts per condition" in text and "Fig. B1" not in text
+
+
+def test_paired_table_pairs_settings_on_the_same_trials():
+    """The long run scores exactly 0.05 more ARI than the short run on every trial beyond 6 m, and
+    the same up to 6 m, while the trials differ among themselves by much more (0.1 per trial).
+    Pairing by (trial, seed) must give diff 0.05 with every pair up, whatever the row order; pairing
+    by row order (rows shuffled) would not. The p-value is scipy's Wilcoxon test of those diffs."""
+    from scipy.stats import wilcoxon
+
+    from rescam.evaluation.sensitivity import paired_table
+    rows = []
+    for long_run, (w, n) in ((False, (50, 100)), (True, (500, 1000))):
+        for d in (2.0, 8.0):
+            for t in range(6):
+                base = 0.4 + 0.1 * t
+                rows.append({"condition": f"d{d:g}_{n}", "method": "rescam", "n_candidates": 3, "trial": t,
+                             "seed": 100 + t, "distance_mean": d, "num_warmup": w, "num_samples": n,
+                             "ari": base + (0.05 if long_run and d > 6 else 0.0),
+                             "par": base - (0.01 * (t + 1) if long_run else 0.0), "reference_accuracy": 1.0})
+    df = pd.DataFrame(rows).sample(frac=1.0, random_state=3).reset_index(drop=True)
+    table = paired_table(df).set_index("distance")
+    assert list(table.index) == ["2", "8", "<= 6", "> 6"]
+    assert set(table["baseline"]) == {"burn-in 50 + 100"} and set(table["setting"]) == {"burn-in 500 + 1000"}
+    assert table.loc["8", "pairs"] == 6 and table.loc["> 6", "pairs"] == 6
+    assert table.loc["8", "ari diff"] == pytest.approx(0.05)
+    assert table.loc["8", "ari up/tie/down"] == "6/0/0"
+    assert table.loc["2", "ari diff"] == pytest.approx(0.0) and table.loc["2", "ari up/tie/down"] == "0/6/0"
+    assert np.isnan(table.loc["2", "ari p"])                     # all ties: no test
+    assert table.loc["8", "ari p"] == pytest.approx(wilcoxon([0.05] * 6).pvalue)
+    par_diffs = [-0.01 * (t + 1) for t in range(6)]
+    assert table.loc["2", "par diff"] == pytest.approx(np.mean(par_diffs))
+    assert table.loc["2", "par up/tie/down"] == "0/0/6"
+    assert table.loc["2", "par p"] == pytest.approx(wilcoxon(par_diffs).pvalue)
+    assert table.loc["<= 6", "reference_accuracy up/tie/down"] == "0/6/0"
+    # a trial run under only one setting has no pair
+    assert paired_table(df[~((df["trial"] == 5) & (df["num_samples"] == 1000))]).set_index("distance").loc[
+        "8", "pairs"] == 5
+    assert paired_table(df[df["num_samples"] == 100]) is None   # one setting: nothing to pair
+
+
+def test_conditions_report_has_the_paired_section(grid):
+    path = write_report(grid)
+    assert "Settings paired on the same trials" in path.read_text()
+    paired = pd.read_csv(path.parent / "paired.csv")
+    far = paired[paired["distance"] == "> 6"].iloc[0]
+    # the fixture's long run falls 0.05 m^-1 less beyond 6 m: mean of 0.1 * (d - 6) over 7-10 m
+    assert far["ari diff"] == pytest.approx(np.mean([0.1 * (d - 6) for d in (7, 8, 9, 10)]))
