@@ -222,11 +222,14 @@ def ordering_checks(df: pd.DataFrame) -> pd.DataFrame:
 
 def planned_grid(directory) -> tuple[list[str], list[int], list[int]] | None:
     """(methods, J values, trial indices) of ``directory/experiment.toml`` (its ``[experiment]``
-    ``methods``, ``candidates``, ``trials``), or None when the file is absent or lacks them."""
+    ``methods``, ``candidates``, ``trials`` from ``first_trial``), or None when the file is absent
+    or lacks them."""
     path = Path(directory) / "experiment.toml"
     try:
         exp = tomllib.loads(path.read_text())["experiment"]
-        return list(exp["methods"]), [int(j) for j in exp["candidates"]], list(range(int(exp["trials"])))
+        first = int(exp.get("first_trial", 0))
+        return (list(exp["methods"]), [int(j) for j in exp["candidates"]],
+                list(range(first, first + int(exp["trials"]))))
     except (OSError, tomllib.TOMLDecodeError, KeyError, TypeError, ValueError):
         return None
 

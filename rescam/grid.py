@@ -75,6 +75,9 @@ class ExperimentTable(BaseModel):
     methods: list[MethodName] = Field(min_length=1)
     candidates: list[Annotated[int, Field(ge=1)]] = Field(min_length=1)   # J values
     trials: Annotated[int, Field(ge=1)]
+    # trial indices first_trial .. first_trial + trials - 1: a trial's seeds derive from its index,
+    # so a grid of first_trial = 10 reruns (or extends) trials 10-19 of a grid of the same base seed
+    first_trial: Annotated[int, Field(ge=0)] = 0
     base_seed: Annotated[int, Field(ge=0)] = 0
     per_concept: Annotated[int, Field(ge=1)] | None = None            # None: the language's
 
@@ -247,7 +250,8 @@ def cells(exp: ExperimentConfig) -> list[Cell]:
     results span methods and conditions)."""
     e = exp.experiment
     conds = [c.name for c in exp.conditions] or [""]
-    return [Cell(m, j, t, c) for j in e.candidates for t in range(e.trials) for c in conds for m in e.methods]
+    trials = range(e.first_trial, e.first_trial + e.trials)
+    return [Cell(m, j, t, c) for j in e.candidates for t in trials for c in conds for m in e.methods]
 
 
 def _key(row: dict) -> Cell:

@@ -99,17 +99,25 @@ def test_shipped_configs():
     assert not set(madeup.language.object_words) & set(exp2.language.object_words)
 
 
-@pytest.mark.parametrize("name, changed", [
-    ("experiment2_selection", {"plugin": {"iterative": {"selection": "plugin"}}}),
-    ("experiment2_beam", {"beam96_eq16": {"segmentation": {"max_paths": 96}},
-                          "beam96_plugin": {"segmentation": {"max_paths": 96}, "iterative": {"selection": "plugin"}}}),
+_LONG = {"inference": {"num_warmup": 500, "num_samples": 1000}}
+
+
+@pytest.mark.parametrize("grid_name, name, changed", [
+    ("experiment2", "experiment2_selection", {"plugin": {"iterative": {"selection": "plugin"}}}),
+    ("experiment2", "experiment2_beam", {"beam96_eq16": {"segmentation": {"max_paths": 96}},
+                                         "beam96_plugin": {"segmentation": {"max_paths": 96},
+                                                           "iterative": {"selection": "plugin"}}}),
+    ("experiment1", "experiment1_heldout", {"plugin": {"iterative": {"selection": "plugin"}}, "long": _LONG,
+                                            "plugin_long": {"iterative": {"selection": "plugin"}, **_LONG}}),
 ])
-def test_experiment2_comparisons_are_paired_with_the_grid(name, changed):
-    """The comparison configs' rows are read against Experiment II's own rows (docs/rescam_o.md):
-    same base seed, language and per-concept count, so the same scenes and random streams, and
-    each condition differs from the paper's settings only in the keys it names."""
-    grid = load_experiment(REPO / "configs/experiment2.toml")
+def test_comparisons_are_paired_with_the_grid(grid_name, name, changed):
+    """The comparison configs' rows are read against their grid's own rows (docs/rescam_o.md,
+    docs/algorithm1.md): same base seed, language and per-concept count, trials inside the grid's,
+    so the same scenes and random streams, and each condition differs from the paper's settings
+    only in the keys it names."""
+    grid = load_experiment(REPO / f"configs/{grid_name}.toml")
     exp = load_experiment(REPO / f"configs/{name}.toml")
+    assert {c.trial for c in cells(exp)} <= {c.trial for c in cells(grid)}
     assert exp.language == grid.language and exp.experiment.base_seed == grid.experiment.base_seed
     assert exp.experiment.per_concept == grid.experiment.per_concept and exp.rescam == grid.rescam
     assert set(exp.experiment.methods) <= set(grid.experiment.methods)
@@ -190,6 +198,22 @@ def test_cell_order_interleaves_methods_within_j():
     assert got[:6] == [Cell("baseline", 3, 0), Cell("mi", 3, 0), Cell("truewords", 3, 0),
                        Cell("baseline", 3, 1), Cell("mi", 3, 1), Cell("truewords", 3, 1)]
     assert got[6] == Cell("baseline", 5, 0) and len(got) == len(set(got)) == 12
+
+
+def test_first_trial_runs_later_trials_with_their_own_seeds(tmp_path):
+    """A grid of first_trial = 2 runs trials 2-3, whose rows (seeds and all) equal trials 2-3 of a
+    grid that starts at 0; the report's planned grid reads the same range."""
+    from rescam.evaluation.report import planned_grid
+    later = _exp(trials=2, first_trial=2)
+    assert [c.trial for c in cells(later)][:3] == [2, 2, 2] and {c.trial for c in cells(later)} == {2, 3}
+    whole = _run(_exp(trials=4), tmp_path / "whole")
+    part = _run(later, tmp_path / "part")
+    assert sorted(part["trial"].unique()) == [2, 3]
+    same = whole[whole["trial"] >= 2].drop(columns=["seconds", "phase_seconds"]).reset_index(drop=True)
+    pd.testing.assert_frame_equal(part.drop(columns=["seconds", "phase_seconds"]).reset_index(drop=True), same)
+    assert planned_grid(tmp_path / "part")[2] == [2, 3]
+    with pytest.raises(ConfigError, match="experiment.first_trial"):
+        _exp(first_trial=-1)
 
 
 def test_seeds_are_stable_paired_and_distinct():
