@@ -151,7 +151,9 @@ def _paired_record(a: pd.DataFrame, b: pd.DataFrame, metric: str) -> dict:
 def paired_table(df: pd.DataFrame, near: float = 6.0) -> pd.DataFrame | None:
     """Each setting against the baseline (the shortest run) on the same trials (module docstring):
     per method, J and distance, and pooled over distances <= ``near`` and > ``near``; None when the
-    grid has one setting or no distance. Rows pair on (method, J, distance, trial, seed)."""
+    grid has one setting or no distance, or when a setting does not name one condition per distance
+    (conditions that differ in something else, e.g. the recognizer's PER, would pair ambiguously).
+    Rows pair on (method, J, distance, trial, seed)."""
     if "distance_mean" not in df or "trial" not in df:
         return None
     length = _run_length(df)
@@ -160,10 +162,12 @@ def paired_table(df: pd.DataFrame, near: float = 6.0) -> pd.DataFrame | None:
     if len(order) < 2:
         return None
     key = ["method", "n_candidates", "distance_mean", "trial", "seed"]
-    base = df[df["setting"] == order[0]].drop_duplicates(key, keep="last").set_index(key)
+    if df.duplicated(["setting", *key]).any():
+        return None
+    base = df[df["setting"] == order[0]].set_index(key)
     records = []
     for setting in order[1:]:
-        other = df[df["setting"] == setting].drop_duplicates(key, keep="last").set_index(key)
+        other = df[df["setting"] == setting].set_index(key)
         common = base.index.intersection(other.index)
         a, b = base.loc[common].reset_index(), other.loc[common].reset_index()
         groups = [(f"{d:g}", a["distance_mean"] == d) for d in sorted(a["distance_mean"].unique())]

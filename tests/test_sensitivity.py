@@ -151,6 +151,9 @@ def test_paired_table_pairs_settings_on_the_same_trials():
     assert paired_table(df[~((df["trial"] == 5) & (df["num_samples"] == 1000))]).set_index("distance").loc[
         "8", "pairs"] == 5
     assert paired_table(df[df["num_samples"] == 100]) is None   # one setting: nothing to pair
+    # two conditions of one setting at one distance (they differ in something else): no pairing
+    other = df[df["num_samples"] == 100].assign(condition=lambda x: x["condition"] + "_per010")
+    assert paired_table(pd.concat([df, other], ignore_index=True)) is None
 
 
 def test_conditions_report_has_the_paired_section(grid):
