@@ -161,5 +161,5 @@ def test_conditions_report_has_the_paired_section(grid):
     assert "Settings paired on the same trials" in path.read_text()
     paired = pd.read_csv(path.parent / "paired.csv")
     far = paired[paired["distance"] == "> 6"].iloc[0]
-    # the fixture's long run falls 0.05 m^-1 less beyond 6 m: mean of 0.1 * (d - 6) over 7-10 m
+    # beyond 6 m the fixture's short run falls 0.15 per m and its long run 0.05: diff 0.1 * (d - 6), mean over 7-10 m
     assert far["ari diff"] == pytest.approx(np.mean([0.1 * (d - 6) for d in (7, 8, 9, 10)]))
