@@ -590,15 +590,27 @@ def _experiment2_sections(df: pd.DataFrame, out: Path) -> list[str]:
             "Trials with every location word exact and mean object-word PAR >= 0.85:\n", _md(e2.object_success(df))]
 
 
-def write_report(directory, out=None, trial: str | None = None) -> Path:
+def _stored_baseline(directory: Path, df: pd.DataFrame) -> str | None:
+    """``experiment.baseline`` of the grid's ``experiment.toml``, if the rows hold that condition
+    yet (a grid whose baseline has not run still gets the rest of its report)."""
+    path = directory / "experiment.toml"
+    if not path.exists():
+        return None
+    name = tomllib.loads(path.read_text()).get("experiment", {}).get("baseline")
+    return name if name is not None and (df["condition"].fillna("") == name).any() else None
+
+
+def write_report(directory, out=None, trial: str | None = None, baseline: str | None = None) -> Path:
     """Write the report of results directory ``directory`` to ``out`` (default ``directory/report``).
 
     ``trial`` (``METHOD:J:TRIAL``) picks the row of Fig. 8 and Table 10 (default: :func:`pick_trial`).
+    ``baseline`` names the condition a conditions grid's other conditions are paired with
+    (default: the grid's ``experiment.baseline``, once that condition has rows).
     Writes ``report.md``, ``summary.csv``, ``tukey.csv`` and the PNGs; returns the path of
     ``report.md``.  Raises FileNotFoundError for a missing directory or ``trials.jsonl`` and
     ValueError for no rows or a bad ``trial``, before writing anything.
     """
-    from rescam.evaluation.sensitivity import has_conditions, write_conditions_report
+    from rescam.evaluation.sensitivity import condition_pairs, has_conditions, write_conditions_report
 
     directory = Path(directory)
     df = load_rows(directory)
@@ -606,8 +618,13 @@ def write_report(directory, out=None, trial: str | None = None) -> Path:
         raise ValueError(f"{directory / 'trials.jsonl'}: no trial rows")
     out = directory / "report" if out is None else Path(out)
     if has_conditions(df):                      # e.g. Appendix B: Fig. B1 instead of Figs. 8-9
+        baseline = _stored_baseline(directory, df) if baseline is None else baseline
+        if baseline is not None:
+            condition_pairs(df, baseline)           # a baseline without rows fails before anything is written
         out.mkdir(parents=True, exist_ok=True)
-        return write_conditions_report(directory, df, out)
+        return write_conditions_report(directory, df, out, baseline=baseline)
+    if baseline is not None:
+        raise ValueError(f"baseline {baseline!r}: {directory / 'trials.jsonl'} has no [[conditions]] rows to pair")
     row = pick_trial(df, trial)
     out.mkdir(parents=True, exist_ok=True)
     summary = summary_table(df)

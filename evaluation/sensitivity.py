@@ -18,6 +18,10 @@ repeats methods x J x trials per named condition; each row carries its ``conditi
   the mean difference of each metric from the baseline setting (the shortest run), how many pairs
   it rose / tied / fell in, and the two-sided Wilcoxon signed-rank p-value
   (``scipy.stats.wilcoxon``; '-' where every difference is zero);
+* with a baseline condition (``experiment.baseline`` of the grid, or ``rescam report --baseline``),
+  every other condition against it on the same trials (:func:`condition_pairs`): the same
+  statistics, per method and J, for conditions that differ in anything (the list selection, a
+  prior), not only in the run length;
 * per condition, the fractions of trials with every location word exact and with the true number
   of concepts (:func:`conditions_fractions`, the columns of the Experiment I report's Table 10
   section), when the rows carry the learned words (e.g. ``configs/experiment1_per.toml``, which
@@ -40,7 +44,7 @@ from rescam.evaluation.figures import save_figure  # noqa: E402
 from rescam.evaluation.report import MAJOR_SHARE, _fmt, _md, learning_fractions  # noqa: E402  (imported lazily)
 
 __all__ = ["has_conditions", "conditions_table", "conditions_fractions", "plot_fig_b1", "trend_table",
-           "paired_table", "write_conditions_report"]
+           "paired_table", "condition_pairs", "write_conditions_report"]
 
 METRICS = {"ari": "ARI", "par": "PAR", "reference_accuracy": "reference accuracy"}
 # Fig. B1 (A: ARI, B: PAR) and, beyond the paper, reference accuracy against the distance
@@ -186,6 +190,42 @@ def paired_table(df: pd.DataFrame, near: float = 6.0) -> pd.DataFrame | None:
     return pd.DataFrame(records)
 
 
+def condition_pairs(df: pd.DataFrame, baseline: str) -> pd.DataFrame:
+    """Every other condition against the condition ``baseline``, per method and J, on the rows
+    with the same (method, J, trial, seed): pairs, and per metric the mean difference (condition -
+    baseline), rises / ties / falls and the Wilcoxon p (:func:`_paired_record`). A condition's
+    seeds ignore the condition, so a pair saw the same scenes and lattices. Raises ValueError when
+    no row is of condition ``baseline``."""
+    cond = df["condition"].fillna("") if "condition" in df else pd.Series("", index=df.index)
+    if not (cond == baseline).any():
+        have = ", ".join(repr(c) for c in pd.unique(cond) if c) or "none"
+        raise ValueError(f"baseline condition {baseline!r}: no rows of that condition (conditions: {have})")
+    key = ["method", "n_candidates", "trial", "seed"]
+    base = df[cond == baseline].set_index(key)
+    records = []
+    for name in (c for c in pd.unique(cond) if c != baseline):
+        other = df[cond == name].set_index(key)
+        common = base.index.intersection(other.index)
+        a, b = base.loc[common].reset_index(), other.loc[common].reset_index()
+        for (method, j), rows in a.groupby(["method", "n_candidates"]).groups.items():
+            sel = a.index.isin(rows)
+            rec = {"condition": name, "baseline": baseline, "method": method, "J": int(j), "pairs": int(sel.sum())}
+            for metric in METRICS:
+                rec.update(_paired_record(a[sel], b[sel], metric))
+            records.append(rec)
+    return pd.DataFrame(records)
+
+
+def _condition_pairs_md(pairs: pd.DataFrame) -> list[str]:
+    return [f"\n## Conditions paired with the baseline condition {pairs['baseline'].iloc[0]!r} on the same trials "
+            "(also condition_pairs.csv)\n",
+            "Pairs: rows of the condition and of the baseline with the same (method, J, trial, seed), which saw "
+            "the same scenes and lattices. diff: mean of (condition - baseline); up/tie/down: pairs in which the "
+            "condition scored higher / the same / lower; p: two-sided Wilcoxon signed-rank test of the "
+            "differences (zero differences split, '-' where all are zero), not corrected for the number of rows.\n",
+            _md(pairs.drop(columns="baseline"))]
+
+
 #: Row fields :func:`~rescam.evaluation.report.learning_fractions` reads.
 _WORD_FIELDS = ("location_words", "true_concepts", "concept_sizes", "n_concepts")
 
@@ -212,9 +252,13 @@ def _summary_md(table: pd.DataFrame) -> str:
     return _md(show)
 
 
-def write_conditions_report(directory: Path, df: pd.DataFrame, out: Path, near: float = 6.0) -> Path:
+def write_conditions_report(directory: Path, df: pd.DataFrame, out: Path, near: float = 6.0,
+                            baseline: str | None = None) -> Path:
     """``report.md``, ``conditions.csv``, ``fractions.csv`` and Fig. B1 of a conditions grid
-    (module docstring)."""
+    (module docstring); with ``baseline`` (a condition with rows) also ``condition_pairs.csv``."""
+    pairs = None if baseline is None else condition_pairs(df, baseline)
+    for stale in ("paired.csv", "condition_pairs.csv"):     # an earlier report's, which this one may not write
+        (out / stale).unlink(missing_ok=True)
     table = conditions_table(df)
     table.to_csv(out / "conditions.csv", index=False)
     sections = [f"# Conditions report: {directory}\n",
@@ -247,6 +291,9 @@ def write_conditions_report(directory: Path, df: pd.DataFrame, out: Path, near: 
                      "signed-rank test of the differences (zero differences split, '-' where all are zero), "
                      "not corrected for the number of rows.\n",
                      _md(paired.drop(columns="baseline"))]
+    if pairs is not None and not pairs.empty:
+        pairs.to_csv(out / "condition_pairs.csv", index=False)
+        sections += _condition_pairs_md(pairs)
     path = out / "report.md"
     path.write_text("\n".join(sections) + "\n")
     return path

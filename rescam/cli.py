@@ -360,12 +360,15 @@ def report(
     out: Optional[Path] = typer.Option(None, help="Report directory (default: DIR/report)."),
     trial: Optional[str] = typer.Option(None, help="Trial of Fig. 8 and Table 10 as METHOD:J:TRIAL, e.g. "
                                                    "rescam:3:0 (default: ReSCAM, smallest J, lowest trial)."),
+    baseline: Optional[str] = typer.Option(None, metavar="CONDITION",
+                                           help="Pair every other [[conditions]] entry with this one, trial by "
+                                                "trial (default: the grid's experiment.baseline)."),
 ):
     """Grid report: mean/sd table, Tukey's tests, Figs. 8-9, Table 10, compute time (report.md)."""
     from rescam.evaluation.report import write_report
 
     try:
-        path = write_report(results, out, trial=trial)
+        path = write_report(results, out, trial=trial, baseline=baseline)
     except _USER_ERRORS as err:
         _fail(err)
     typer.echo(str(path))

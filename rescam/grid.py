@@ -80,6 +80,8 @@ class ExperimentTable(BaseModel):
     first_trial: Annotated[int, Field(ge=0)] = 0
     base_seed: Annotated[int, Field(ge=0)] = 0
     per_concept: Annotated[int, Field(ge=1)] | None = None            # None: the language's
+    # a [[conditions]] name: `rescam report` pairs every other condition with it, trial by trial
+    baseline: str | None = None
 
     _no_duplicates = field_validator("methods", "candidates")(_unique)
 
@@ -165,6 +167,10 @@ def experiment_from_dict(data: dict, source: str = "experiment") -> ExperimentCo
         except ValidationError as err:
             raise ConfigError(_format_error(err, f"{source}: conditions[{i}] ({cond.name})")
                               .replace("Value error, ", "")) from None
+    names = [c.name for c in exp.conditions]
+    if exp.experiment.baseline is not None and exp.experiment.baseline not in names:
+        raise ConfigError(f"{source}: experiment.baseline: {exp.experiment.baseline!r} is not one of the "
+                          f"[[conditions]] ({', '.join(map(repr, names)) or 'there are none'})")
     return exp
 
 
@@ -231,12 +237,14 @@ def _differences(a: Any, b: Any, prefix: str = "") -> list[str]:
 
 
 def _check_stored(out: Path, exp: ExperimentConfig, force: bool) -> None:
-    """Refuse to mix results of different experiments (``trials`` may differ) unless ``force``."""
+    """Refuse to mix results of different experiments unless ``force``; ``trials`` may differ, and
+    ``baseline``, which only the report reads."""
     path = out / EXPERIMENT
     if force or not path.exists():
         return
     stored, new = (e.model_dump(mode="json") for e in (load_experiment(path), exp))
-    del stored["experiment"]["trials"], new["experiment"]["trials"]
+    for table in (stored["experiment"], new["experiment"]):
+        del table["trials"], table["baseline"]
     diff = _differences(stored, new)
     if diff:
         raise ConfigError(f"{path}: the results in {out} come from another experiment (it differs in "

@@ -100,6 +100,7 @@ def test_shipped_configs():
 
 
 _LONG = {"inference": {"num_warmup": 500, "num_samples": 1000}}
+_CRP01 = {"partition": {"family": "crp", "alpha": 0.1}}
 
 
 @pytest.mark.parametrize("grid_name, name, changed", [
@@ -107,8 +108,10 @@ _LONG = {"inference": {"num_warmup": 500, "num_samples": 1000}}
     ("experiment2", "experiment2_beam", {"beam96_eq16": {"segmentation": {"max_paths": 96}},
                                          "beam96_plugin": {"segmentation": {"max_paths": 96},
                                                            "iterative": {"selection": "plugin"}}}),
-    ("experiment1", "experiment1_heldout", {"plugin": {"iterative": {"selection": "plugin"}}, "long": _LONG,
-                                            "plugin_long": {"iterative": {"selection": "plugin"}, **_LONG}}),
+    ("experiment1", "experiment1_heldout", {"paper": {}, "plugin": {"iterative": {"selection": "plugin"}},
+                                            "long": _LONG, "plugin_long": {"iterative": {"selection": "plugin"}, **_LONG},
+                                            "crp01_eq16": {"priors": _CRP01},
+                                            "crp01_plugin": {"priors": _CRP01, "iterative": {"selection": "plugin"}}}),
 ])
 def test_comparisons_are_paired_with_the_grid(grid_name, name, changed):
     """The comparison configs' rows are read against their grid's own rows (docs/rescam_o.md,
@@ -459,3 +462,19 @@ def test_a_dying_worker_fails_only_the_trials_in_flight(tmp_path, monkeypatch):
     run_grid(exp, tmp_path / "a", workers=2, progress=False, trial_fn=crash_trial)
     _run(exp, tmp_path / "b")
     _same_tables(tmp_path / "a", tmp_path / "b")
+
+
+def test_baseline_must_name_a_condition_and_does_not_block_a_resume(tmp_path):
+    from rescam.grid import _check_stored, experiment_from_dict, experiment_to_toml
+    data = {"experiment": {"name": "x", "methods": ["rescam"], "candidates": [3], "trials": 1},
+            "conditions": [{"name": "paper"}, {"name": "plugin", "rescam": {"iterative": {"selection": "plugin"}}}]}
+    exp = experiment_from_dict(data)
+    assert exp.experiment.baseline is None
+    with pytest.raises(ConfigError, match=r"experiment.baseline: 'papr' is not one of the \[\[conditions\]\] "
+                                          r"\('paper', 'plugin'\)"):
+        experiment_from_dict({**data, "experiment": {**data["experiment"], "baseline": "papr"}})
+    named = experiment_from_dict({**data, "experiment": {**data["experiment"], "baseline": "paper"}})
+    assert 'baseline = "paper"' in experiment_to_toml(named)
+    # results stored without a baseline resume under a config that names one: it changes only the report
+    (tmp_path / "experiment.toml").write_text(experiment_to_toml(exp))
+    _check_stored(tmp_path, named, force=False)

@@ -163,3 +163,67 @@ def test_conditions_report_has_the_paired_section(grid):
     far = paired[paired["distance"] == "> 6"].iloc[0]
     # beyond 6 m the fixture's short run falls 0.15 per m and its long run 0.05: diff 0.1 * (d - 6), mean over 7-10 m
     assert far["ari diff"] == pytest.approx(np.mean([0.1 * (d - 6) for d in (7, 8, 9, 10)]))
+
+
+def _selection_rows():
+    """Three conditions of one run length at one distance (the held-out design of
+    configs/experiment1_heldout.toml): 'paper', 'plugin' = paper + 0.04 in ARI on every trial,
+    'crp' = paper - 0.01 * trial in PAR. The trials differ among themselves by 0.1 each, so only
+    pairing by (trial, seed) gives these differences exactly."""
+    rows = []
+    for name in ("paper", "plugin", "crp"):
+        for t in range(5):
+            base = 0.5 + 0.1 * t
+            rows.append({"condition": name, "method": "rescam", "n_candidates": 3, "trial": 10 + t, "seed": 7 + t,
+                         "distance_mean": 1.0, "num_warmup": 50, "num_samples": 100,
+                         "ari": base + (0.04 if name == "plugin" else 0.0),
+                         "par": base - (0.01 * t if name == "crp" else 0.0), "reference_accuracy": 0.9})
+    return pd.DataFrame(rows).sample(frac=1.0, random_state=1).reset_index(drop=True)
+
+
+def test_conditions_pair_with_a_named_baseline_condition():
+    from scipy.stats import wilcoxon
+
+    from rescam.evaluation.sensitivity import condition_pairs, paired_table
+    df = _selection_rows()
+    assert paired_table(df) is None            # one run length: the run-length pairing cannot tell them apart
+    table = condition_pairs(df, "paper").set_index("condition")
+    assert list(table.index) == list(pd.unique(df.loc[df["condition"] != "paper", "condition"]))
+    assert (table["pairs"] == 5).all() and set(table["baseline"]) == {"paper"}
+    assert table.loc["plugin", "ari diff"] == pytest.approx(0.04) and table.loc["plugin", "ari up/tie/down"] == "5/0/0"
+    assert table.loc["plugin", "ari p"] == pytest.approx(wilcoxon([0.04] * 5).pvalue)
+    assert table.loc["plugin", "par up/tie/down"] == "0/5/0" and np.isnan(table.loc["plugin", "par p"])
+    diffs = [-0.01 * t for t in range(5)]
+    assert table.loc["crp", "par diff"] == pytest.approx(np.mean(diffs))
+    assert table.loc["crp", "par up/tie/down"] == "0/1/4"
+    assert table.loc["crp", "par p"] == pytest.approx(wilcoxon(diffs, zero_method="zsplit").pvalue)
+    # a trial the baseline lacks has no pair
+    fewer = df[~((df["condition"] == "paper") & (df["trial"] == 14))]
+    assert (condition_pairs(fewer, "paper")["pairs"] == 4).all()
+    with pytest.raises(ValueError, match="baseline condition 'papr': no rows .*'paper'"):
+        condition_pairs(df, "papr")
+
+
+def test_report_pairs_with_the_grid_baseline_and_the_cli_option(tmp_path):
+    from typer.testing import CliRunner
+
+    from rescam.cli import app
+    df = _selection_rows()
+    (tmp_path / "trials.jsonl").write_text("\n".join(df.to_json(orient="records", lines=True).splitlines()) + "\n")
+    text = write_report(tmp_path).read_text()
+    assert "Conditions paired with the baseline" not in text     # no baseline declared, none guessed
+    (tmp_path / "experiment.toml").write_text('[experiment]\nname = "x"\nbaseline = "paper"\n')
+    text = write_report(tmp_path).read_text()
+    assert "Conditions paired with the baseline condition 'paper'" in text
+    pairs = pd.read_csv(tmp_path / "report" / "condition_pairs.csv").set_index("condition")
+    assert pairs.loc["plugin", "ari diff"] == pytest.approx(0.04)
+    # the option overrides the grid's baseline; a condition without rows is a one-line error
+    result = CliRunner().invoke(app, ["report", str(tmp_path), "--baseline", "crp"])
+    assert result.exit_code == 0, result.output
+    assert set(pd.read_csv(tmp_path / "report" / "condition_pairs.csv")["condition"]) == {"paper", "plugin"}
+    result = CliRunner().invoke(app, ["report", str(tmp_path), "--baseline", "long"])
+    assert result.exit_code != 0 and "baseline condition 'long': no rows" in result.output
+    # a declared baseline that has not run yet leaves the section out rather than failing the report
+    (tmp_path / "experiment.toml").write_text('[experiment]\nname = "x"\nbaseline = "long"\n')
+    assert "Conditions paired" not in write_report(tmp_path).read_text()
+    assert not (tmp_path / "report" / "condition_pairs.csv").exists()      # the earlier report's is gone
