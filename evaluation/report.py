@@ -610,7 +610,7 @@ def write_report(directory, out=None, trial: str | None = None, baseline: str | 
     ``report.md``.  Raises FileNotFoundError for a missing directory or ``trials.jsonl`` and
     ValueError for no rows or a bad ``trial``, before writing anything.
     """
-    from rescam.evaluation.sensitivity import condition_pairs, has_conditions, write_conditions_report
+    from rescam.evaluation.sensitivity import has_conditions, write_conditions_report
 
     directory = Path(directory)
     df = load_rows(directory)
@@ -619,9 +619,6 @@ def write_report(directory, out=None, trial: str | None = None, baseline: str | 
     out = directory / "report" if out is None else Path(out)
     if has_conditions(df):                      # e.g. Appendix B: Fig. B1 instead of Figs. 8-9
         baseline = _stored_baseline(directory, df) if baseline is None else baseline
-        if baseline is not None:
-            condition_pairs(df, baseline)           # a baseline without rows fails before anything is written
-        out.mkdir(parents=True, exist_ok=True)
         return write_conditions_report(directory, df, out, baseline=baseline)
     if baseline is not None:
         raise ValueError(f"baseline {baseline!r}: {directory / 'trials.jsonl'} has no [[conditions]] rows to pair")

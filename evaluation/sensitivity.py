@@ -152,6 +152,13 @@ def _paired_record(a: pd.DataFrame, b: pd.DataFrame, metric: str) -> dict:
             f"{metric} p": p}
 
 
+def _aligned(base: pd.DataFrame, other: pd.DataFrame, key: list[str]) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The rows of ``base`` and of ``other`` that share ``key``, in the same order (the pairs)."""
+    b, o = base.set_index(key), other.set_index(key)
+    common = b.index.intersection(o.index)
+    return b.loc[common].reset_index(), o.loc[common].reset_index()
+
+
 def paired_table(df: pd.DataFrame, near: float = 6.0) -> pd.DataFrame | None:
     """Each setting against the baseline (the shortest run) on the same trials (module docstring):
     per method, J and distance, and pooled over distances <= ``near`` and > ``near``; None when the
@@ -168,12 +175,10 @@ def paired_table(df: pd.DataFrame, near: float = 6.0) -> pd.DataFrame | None:
     key = ["method", "n_candidates", "distance_mean", "trial", "seed"]
     if df.duplicated(["setting", *key]).any():
         return None
-    base = df[df["setting"] == order[0]].set_index(key)
+    base = df[df["setting"] == order[0]]
     records = []
     for setting in order[1:]:
-        other = df[df["setting"] == setting].set_index(key)
-        common = base.index.intersection(other.index)
-        a, b = base.loc[common].reset_index(), other.loc[common].reset_index()
+        a, b = _aligned(base, df[df["setting"] == setting], key)
         groups = [(f"{d:g}", a["distance_mean"] == d) for d in sorted(a["distance_mean"].unique())]
         groups += [(f"<= {near:g}", a["distance_mean"] <= near), (f"> {near:g}", a["distance_mean"] > near)]
         for (method, j), in_cell in a.groupby(["method", "n_candidates"]).groups.items():
@@ -201,12 +206,9 @@ def condition_pairs(df: pd.DataFrame, baseline: str) -> pd.DataFrame:
         have = ", ".join(repr(c) for c in pd.unique(cond) if c) or "none"
         raise ValueError(f"baseline condition {baseline!r}: no rows of that condition (conditions: {have})")
     key = ["method", "n_candidates", "trial", "seed"]
-    base = df[cond == baseline].set_index(key)
     records = []
     for name in (c for c in pd.unique(cond) if c != baseline):
-        other = df[cond == name].set_index(key)
-        common = base.index.intersection(other.index)
-        a, b = base.loc[common].reset_index(), other.loc[common].reset_index()
+        a, b = _aligned(df[cond == baseline], df[cond == name], key)
         for (method, j), rows in a.groupby(["method", "n_candidates"]).groups.items():
             sel = a.index.isin(rows)
             rec = {"condition": name, "baseline": baseline, "method": method, "J": int(j), "pairs": int(sel.sum())}
@@ -255,8 +257,10 @@ def _summary_md(table: pd.DataFrame) -> str:
 def write_conditions_report(directory: Path, df: pd.DataFrame, out: Path, near: float = 6.0,
                             baseline: str | None = None) -> Path:
     """``report.md``, ``conditions.csv``, ``fractions.csv`` and Fig. B1 of a conditions grid
-    (module docstring); with ``baseline`` (a condition with rows) also ``condition_pairs.csv``."""
+    (module docstring); with ``baseline`` (a condition with rows) also ``condition_pairs.csv``.
+    Creates ``out``; a ``baseline`` without rows fails before anything is written."""
     pairs = None if baseline is None else condition_pairs(df, baseline)
+    out.mkdir(parents=True, exist_ok=True)
     for stale in ("paired.csv", "condition_pairs.csv"):     # an earlier report's, which this one may not write
         (out / stale).unlink(missing_ok=True)
     table = conditions_table(df)

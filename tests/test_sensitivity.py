@@ -223,6 +223,9 @@ def test_report_pairs_with_the_grid_baseline_and_the_cli_option(tmp_path):
     assert set(pd.read_csv(tmp_path / "report" / "condition_pairs.csv")["condition"]) == {"paper", "plugin"}
     result = CliRunner().invoke(app, ["report", str(tmp_path), "--baseline", "long"])
     assert result.exit_code != 0 and "baseline condition 'long': no rows" in result.output
+    with pytest.raises(ValueError, match="baseline condition 'long'"):
+        write_report(tmp_path, out=tmp_path / "elsewhere", baseline="long")
+    assert not (tmp_path / "elsewhere").exists()                              # failed before writing
     # a declared baseline that has not run yet leaves the section out rather than failing the report
     (tmp_path / "experiment.toml").write_text('[experiment]\nname = "x"\nbaseline = "long"\n')
     assert "Conditions paired" not in write_report(tmp_path).read_text()
