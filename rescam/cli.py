@@ -110,8 +110,10 @@ def demo(
     """The main job on built-in data: simulate Experiment I and learn it with ReSCAM (Algorithm 1)."""
     out.mkdir(parents=True, exist_ok=True)
     data = out / "experiment1.json"
-    simulate(experiment=1, candidates=candidates, seed=seed, out=data)
-    learn(data=data, method=method, out=out / method, config=None, seed=seed, chains=None)
+    # Every parameter is passed: called as plain functions, Typer commands would get an
+    # OptionInfo (which is truthy, and not a number) for each one left out.
+    simulate(experiment=1, candidates=candidates, seed=seed, out=data, distance_mean=None)
+    learn(data=data, method=method, out=out / method, config=None, seed=seed, chains=None, objects=False)
 
 
 @app.command(name="config")

@@ -225,3 +225,24 @@ def test_diagnose_describe_locate_read_a_learned_run(learned):
     assert (run / "locate_migi.png").exists()
     res = runner.invoke(app, ["locate", str(run), "--word", "nonsense"])
     assert res.exit_code == 2 and "nonsense" in res.output
+
+
+def test_demo_runs_the_same_job_as_simulate_then_learn(tmp_path):
+    """`rescam demo` (the README's main job; TRUEWORDS here, to keep it short) writes the same
+    scene file and metrics as `rescam simulate` followed by `rescam learn` with the same seed. The
+    demo calls the two commands as functions, so a parameter it left out would arrive as Typer's
+    OptionInfo: a crash for --distance-mean, and the ReSCAM+O model for --objects (truthy)."""
+    res = runner.invoke(app, ["demo", "--method", "truewords", "--out", str(tmp_path / "demo"), "--seed", "3"])
+    assert res.exit_code == 0, res.output
+    data = tmp_path / "by_hand.json"
+    assert runner.invoke(app, ["simulate", "--experiment", "1", "--candidates", "3", "--seed", "3",
+                               "--out", str(data)]).exit_code == 0
+    assert data.read_text() == (tmp_path / "demo" / "experiment1.json").read_text()
+    res = runner.invoke(app, ["learn", "--data", str(data), "--method", "truewords", "--seed", "3",
+                              "--out", str(tmp_path / "by_hand")])
+    assert res.exit_code == 0, res.output
+    demo, by_hand = (json.loads((tmp_path / d / "metrics.json").read_text())
+                     for d in ("demo/truewords", "by_hand"))
+    assert "object_words" not in demo                      # the ReSCAM model, not ReSCAM+O
+    for key in ("ari", "par", "reference_accuracy", "n_concepts", "location_words"):
+        assert demo[key] == by_hand[key], key
