@@ -222,10 +222,15 @@ def _condition_pairs_md(pairs: pd.DataFrame) -> list[str]:
     return [f"\n## Conditions paired with the baseline condition {pairs['baseline'].iloc[0]!r} on the same trials "
             "(also condition_pairs.csv)\n",
             "Pairs: rows of the condition and of the baseline with the same (method, J, trial, seed), which saw "
-            "the same scenes and lattices. diff: mean of (condition - baseline); up/tie/down: pairs in which the "
-            "condition scored higher / the same / lower; p: two-sided Wilcoxon signed-rank test of the "
-            "differences (zero differences split, '-' where all are zero), not corrected for the number of rows.\n",
+            f"the same scenes and lattices. {_pairs_legend('condition')}\n",
             _md(pairs.drop(columns="baseline"))]
+
+
+def _pairs_legend(what: str) -> str:
+    """What the columns of :func:`_paired_record` mean, for the rows compared (``what``)."""
+    return (f"diff: mean of ({what} - baseline) over the pairs; up/tie/down: pairs in which the {what} scored "
+            "higher / the same / lower; p: two-sided Wilcoxon signed-rank test of the differences (zero "
+            "differences split, '-' where all are zero), not corrected for the number of rows.")
 
 
 #: Row fields :func:`~rescam.evaluation.report.learning_fractions` reads.
@@ -290,10 +295,7 @@ def write_conditions_report(directory: Path, df: pd.DataFrame, out: Path, near: 
         sections += [f"\n## Settings paired on the same trials (each against {paired['baseline'].iloc[0]}; "
                      "also paired.csv)\n",
                      "A condition's seeds ignore the condition, so two settings' rows with the same trial saw the "
-                     "same scenes and lattices. diff: mean of (setting - baseline) over the pairs; up/tie/down: "
-                     "pairs in which the setting scored higher / the same / lower; p: two-sided Wilcoxon "
-                     "signed-rank test of the differences (zero differences split, '-' where all are zero), "
-                     "not corrected for the number of rows.\n",
+                     f"same scenes and lattices. {_pairs_legend('setting')}\n",
                      _md(paired.drop(columns="baseline"))]
     if pairs is not None and not pairs.empty:
         pairs.to_csv(out / "condition_pairs.csv", index=False)

@@ -226,6 +226,13 @@ def test_report_pairs_with_the_grid_baseline_and_the_cli_option(tmp_path):
     with pytest.raises(ValueError, match="baseline condition 'long'"):
         write_report(tmp_path, out=tmp_path / "elsewhere", baseline="long")
     assert not (tmp_path / "elsewhere").exists()                              # failed before writing
+    # a grid without [[conditions]] has nothing to pair
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    (plain / "trials.jsonl").write_text(df[df["condition"] == "paper"].drop(columns="condition")
+                                        .to_json(orient="records", lines=True))
+    with pytest.raises(ValueError, match="baseline 'paper': .* has no \\[\\[conditions\\]\\] rows"):
+        write_report(plain, baseline="paper")
     # a declared baseline that has not run yet leaves the section out rather than failing the report
     (tmp_path / "experiment.toml").write_text('[experiment]\nname = "x"\nbaseline = "long"\n')
     assert "Conditions paired" not in write_report(tmp_path).read_text()
