@@ -33,6 +33,12 @@ def simulate(
                    "varies it from 1 to 10)."),
 ):
     """Write a simulated data set (Tables 4-7, Fig. 7) in the rescam-scenes/1 format."""
+    _simulate(experiment, candidates, seed, out, distance_mean)
+
+
+def _simulate(experiment: int, candidates: int, seed: int, out: Path, distance_mean: float | None) -> None:
+    """``rescam simulate`` as a plain function (``demo`` calls it: a Typer command called as a
+    function gets Typer's ``OptionInfo`` for every argument left out)."""
     from rescam.scenes import save_scenes
     from rescam.scenes.simulate import EXPERIMENT1, EXPERIMENT2, simulate as simulate_scenes
 
@@ -68,6 +74,12 @@ def learn(
                                                           "(object words and categories too, section 4)."),
 ):
     """Learn concepts, words and reference objects; write metrics, posterior, diagnostics, figure."""
+    _learn(data, method, out, config, seed, chains, objects)
+
+
+def _learn(data: Path, method: str, out: Path, config: Path | None = None, seed: int | None = None,
+           chains: int | None = None, objects: bool = False) -> None:
+    """``rescam learn`` as a plain function (see :func:`_simulate`)."""
     from rescam.config import load_config
     from rescam.learn import learn as run_learn
     from rescam.learn import write_run
@@ -110,10 +122,8 @@ def demo(
     """The main job on built-in data: simulate Experiment I and learn it with ReSCAM (Algorithm 1)."""
     out.mkdir(parents=True, exist_ok=True)
     data = out / "experiment1.json"
-    # Every parameter is passed: called as plain functions, Typer commands would get an
-    # OptionInfo (which is truthy, and not a number) for each one left out.
-    simulate(experiment=1, candidates=candidates, seed=seed, out=data, distance_mean=None)
-    learn(data=data, method=method, out=out / method, config=None, seed=seed, chains=None, objects=False)
+    _simulate(experiment=1, candidates=candidates, seed=seed, out=data, distance_mean=None)
+    _learn(data=data, method=method, out=out / method, seed=seed)
 
 
 @app.command(name="config")

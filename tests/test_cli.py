@@ -230,8 +230,9 @@ def test_diagnose_describe_locate_read_a_learned_run(learned):
 def test_demo_runs_the_same_job_as_simulate_then_learn(tmp_path):
     """`rescam demo` (the README's main job; TRUEWORDS here, to keep it short) writes the same
     scene file and metrics as `rescam simulate` followed by `rescam learn` with the same seed. The
-    demo calls the two commands as functions, so a parameter it left out would arrive as Typer's
-    OptionInfo: a crash for --distance-mean, and the ReSCAM+O model for --objects (truthy)."""
+    demo once called the two Typer commands as functions, and each parameter it left out arrived
+    as Typer's OptionInfo: a crash for --distance-mean, and the ReSCAM+O model for --objects
+    (truthy). It now calls their plain functions; this test catches either kind of drift."""
     res = runner.invoke(app, ["demo", "--method", "truewords", "--out", str(tmp_path / "demo"), "--seed", "3"])
     assert res.exit_code == 0, res.output
     data = tmp_path / "by_hand.json"
