@@ -220,6 +220,15 @@ def ordering_checks(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(records, columns=["metric", "n_candidates", *ORDERINGS])
 
 
+def _orderings_md(orderings: pd.DataFrame) -> list[str]:
+    """The Sec. 5.3 orderings section, or nothing when no ordering can be checked on these methods
+    (Experiment II's ReSCAM and ReSCAM+O: every cell would be '-')."""
+    if not orderings[list(ORDERINGS)].notna().any(axis=None):
+        return []
+    return ["## Orderings of Sec. 5.3 (in mean; '-' = a method is missing)\n",
+            _md(orderings.rename(columns={"n_candidates": "J"}))]
+
+
 def planned_grid(directory) -> tuple[list[str], list[int], list[int]] | None:
     """(methods, J values, trial indices) of ``directory/experiment.toml`` (its ``[experiment]``
     ``methods``, ``candidates``, ``trials`` from ``first_trial``), or None when the file is absent
@@ -636,8 +645,7 @@ def write_report(directory, out=None, trial: str | None = None, baseline: str | 
         f"# Experiment report: {directory}\n", "## Grid\n", _grid_md(directory, df),
         "## Summary (mean ± sd (n) per method and J; also summary.csv)\n", _summary_md(summary),
         "## Figures\n", "\n".join(_figures(df, summary, row, out)) + "\n",
-        "## Orderings of Sec. 5.3 (in mean; '-' = a method is missing)\n", _md(orderings.rename(
-            columns={"n_candidates": "J"})),
+        *_orderings_md(orderings),
         "## Tukey's HSD per metric and J (also tukey.csv)\n", _tukey_md(df, tukey),
         f"## Table 10: learned words of {method_label(row['method'])}, J = {row['n_candidates']}, "
         f"trial {row['trial']}\n", _md(best_matches(row)),

@@ -70,4 +70,6 @@ def test_table12_and_success(grid):
 def test_report_has_the_experiment2_sections(grid):
     text = write_report(grid).read_text()
     assert "Student's t-tests" in text and "Table 12" in text
+    # Sec. 5.3's orderings name Baseline, CLM, MI and TRUEWORDS, none of which Experiment II runs
+    assert "## Orderings" not in text
     assert len(pd.read_csv(grid / "report" / "ttests.csv")) == 6
