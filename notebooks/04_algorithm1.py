@@ -36,11 +36,13 @@ short = {"iterative.iterations": 5, "segmentation.lists": 4, "segmentation.sweep
 cfg = load_config(None, short)
 scenes = simulate_experiment1(3, seed=4)
 true_words = [sc.truth.location_word for sc in scenes.scenes]
-print({name: (m.mutual_information, m.class_lm) for name, m in METHODS.items()})
+for name, meth in METHODS.items():
+    print(f"{name:>9}: K lists + eq. (16) {meth.mutual_information!s:>5}, class 3-gram {meth.class_lm!s:>5}, "
+          f"words given {meth.given_words!s:>5}, object words {meth.objects!s:>5}")
 
 # %% [markdown]
 # ## Run ReSCAM
-# The methods of Table 9 are switches of one loop (printed above: K lists + eq. (16), class LM).
+# The methods of Table 9 (and ReSCAM+O) are switches of one loop, printed above.
 # `rescam` segments K lists, selects one by eq. (16), and rebuilds a class 3-gram in which every
 # scene's location word shares the class `<LOC>` (section 3.3.4); `baseline` would segment one
 # list and rebuild a word 3-gram.
