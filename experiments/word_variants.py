@@ -22,6 +22,19 @@ from rescam.inference.iterative import run_algorithm1, scene_location_words
 from rescam.trial import trial_scenes
 
 
+def tally(records: list[tuple[int, int, bool, list[tuple[str, int]]]]) -> list[tuple[str, int, int, int]]:
+    """From per-list records (iteration, list, selected, the target scenes' (word, count) commonest
+    first), per word type: (word, lists where commonest, most scenes in one list, selected lists
+    where commonest), the commonest in most lists first (ties: as first seen)."""
+    top_in, most, selected = Counter(), defaultdict(int), Counter()
+    for _, _, chosen, counts in records:
+        top_in[counts[0][0]] += 1
+        selected[counts[0][0]] += bool(chosen)
+        for w, c in counts:
+            most[w] = max(most[w], c)
+    return [(w, n, most[w], selected[w]) for w, n in top_in.most_common()]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--candidates", type=int, default=3)
@@ -36,18 +49,12 @@ def main() -> None:
     target = [n for n, s in enumerate(scenes.scenes) if s.truth.location_word == args.word]
     if not target:
         raise SystemExit(f"--word: no scene says {args.word!r}")
-    top_in = Counter()
-    most = defaultdict(int)
-    selected = Counter()
+    records = []
 
     def on_lists(g, fit, ids, vocabs, scores, k):
         for j in range(len(scores)):
             counts = Counter(scene_location_words(fit, j, ids, vocabs[j])[n] for n in target).most_common()
-            word = counts[0][0]
-            top_in[word] += 1
-            selected[word] += j == k
-            for w, c in counts:
-                most[w] = max(most[w], c)
+            records.append((g, j, j == k, counts))
             shown = ", ".join(f"{w} {c}" for w, c in counts[:2])
             print(f"| {g} | {j}{' (selected)' if j == k else ''} | {scores[j]:.3f} | {shown} |")
 
@@ -57,8 +64,8 @@ def main() -> None:
     res = run_algorithm1(scenes, cfg, "rescam", seed=seed, data_seed=dseed, on_lists=on_lists)
     print("\n| word | lists where commonest | most scenes in one list | selected lists where commonest |")
     print("|---|---|---|---|")
-    for w, n in top_in.most_common():
-        print(f"| {w} | {n} | {most[w]} | {selected[w]} |")
+    for row in tally(records):
+        print("| " + " | ".join(map(str, row)) + " |")
     print(f"\nfinal location words: {list(res.final.metrics['location_words'])}, ARI {res.final.metrics['ari']:.3f}")
 
 
