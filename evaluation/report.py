@@ -557,14 +557,19 @@ def _grid_md(directory: Path, df: pd.DataFrame) -> str:
     """Rows count, J values, trials, skipped lines, missing grid cells (against experiment.toml when
     present; failed trials of failures.jsonl named) and missing metric values."""
     grid = planned_grid(directory)
-    lines = [f"- source: `{directory / 'trials.jsonl'}`; {len(df)} rows; "
-             f"{'grid finished (table.csv present)' if (directory / 'table.csv').is_file() else 'no table.csv yet'}",
+    missing, failed = missing_cells(df, grid), failed_cells(directory)
+    if not (directory / "table.csv").is_file():
+        status = "no table.csv yet"
+    elif missing.empty:
+        status = "grid finished (table.csv present)"
+    else:       # table.csv is written whenever a run ends, also a stopped one
+        status = "table.csv present, but cells are missing (below): rerun `rescam experiment` to resume"
+    lines = [f"- source: `{directory / 'trials.jsonl'}`; {len(df)} rows; {status}",
              f"- methods: {', '.join(method_label(m) for m in _methods(df))}; J: {', '.join(map(str, _js(df)))}; "
              f"trial indices: {df['trial'].min()}..{df['trial'].max()}",
              f"- expected grid: {'experiment.toml' if grid else 'every method x J x trial index seen'}"]
     if skipped := df.attrs.get("skipped_lines"):
         lines.append(f"- skipped malformed lines of trials.jsonl: {', '.join(map(str, skipped))}")
-    missing, failed = missing_cells(df, grid), failed_cells(directory)
     if missing.empty:
         lines.append("- missing cells: none (every method x J has every trial)")
     for rec in missing.itertuples(index=False):

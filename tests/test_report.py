@@ -204,9 +204,15 @@ def test_report_files_and_links(report):
 def test_partial_grid_names_missing_cells(tmp_path):
     rows = [r for r in synthetic_rows() if not (r["method"] == "mi" and r["n_candidates"] == 5 and r["trial"] >= 3)]
     rows = [r for r in rows if not (r["method"] == "truewords" and r["n_candidates"] == 5)]
-    text = rp.write_report(write_grid(tmp_path / "g", rows, truncated=False), tmp_path / "out").read_text()
+    grid = write_grid(tmp_path / "g", rows, truncated=False)
+    text = rp.write_report(grid, tmp_path / "out").read_text()
     assert "missing: MI, J = 5, trials [3, 4, 5]" in text
     assert "missing: TRUEWORDS, J = 5, trials [0, 1, 2, 3, 4, 5]" in text
+    assert "no table.csv yet" in text
+    # a stopped run also writes table.csv: with cells missing the report must not call it finished
+    (grid / "table.csv").write_text("method\n")
+    text = rp.write_report(grid, tmp_path / "out").read_text()
+    assert "grid finished" not in text and "table.csv present, but cells are missing" in text
 
 
 def test_missing_cells_against_experiment_toml_with_failures(tmp_path):
