@@ -8,7 +8,8 @@
 # the concepts' words and angles, and the ARI of the selected list. This notebook runs ReSCAM
 # (CLM+MI) on one Experiment I data set and reads those records.
 #
-# The run is cut down so that the notebook takes about a minute: 5 iterations instead of 20,
+# The run is cut down so that the notebook takes one to two minutes (a first run also compiles
+# the sampler for its array shapes): 5 iterations instead of 20,
 # 4 lists instead of 10, short segmentation runs and 2 chains in the final fit. Table 8's settings are
 # the defaults of `configs/default.toml`; `rescam learn --method rescam` and the grid
 # (`rescam experiment configs/experiment1.toml`) use them.
@@ -98,8 +99,8 @@ for word in sorted(set(true_words)):
 # %% [markdown]
 # ## The final step (Fig. 4C) and the lexicon
 # After the last iteration the utterances are recognised once more with the last LM (1-best,
-# no segmentation) and concepts are learned on those words. The lexicon grows with the words
-# the selected lists keep.
+# no segmentation) and concepts are learned on those words. Each iteration's lexicon is the
+# word types of the list it selected, so it is rebuilt, not only grown, every iteration.
 
 # %%
 final_words = res.final_words

@@ -11,8 +11,8 @@
 # reference objects. Algorithm 1 with object words is `rescam learn --method rescam+o`, and the
 # grid is `rescam experiment configs/experiment2.toml` (docs/rescam_o.md).
 #
-# The chains are short (burn-in 30, 60 samples, 2 chains) so that the notebook runs in about a
-# minute.
+# The chains are short (burn-in 30, 60 samples, 2 chains) so that the notebook runs in one to two
+# minutes (a first run also compiles the sampler for its array shapes).
 
 # %%
 import tempfile
