@@ -53,7 +53,8 @@ def main() -> None:
 
     def on_lists(g, fit, ids, vocabs, scores, k):
         for j in range(len(scores)):
-            counts = Counter(scene_location_words(fit, j, ids, vocabs[j])[n] for n in target).most_common()
+            words = scene_location_words(fit, j, ids, vocabs[j])     # once per list, not per scene
+            counts = Counter(words[n] for n in target).most_common()
             records.append((g, j, j == k, counts))
             shown = ", ".join(f"{w} {c}" for w, c in counts[:2])
             print(f"| {g} | {j}{' (selected)' if j == k else ''} | {scores[j]:.3f} | {shown} |")
