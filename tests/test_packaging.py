@@ -3,22 +3,31 @@
 Built the way pip builds a non-editable copy from pyproject.toml (without build isolation: the dev
 extra brings setuptools >= 77, and an isolated build would download it again), so a file
 missing from `packages` / `package-data` fails here although the editable install in the test venv
-would still find it in the source tree."""
+would still find it in the source tree. It builds a copy of the sources in a temporary folder:
+setuptools writes build/ where it builds, and a stale build/lib left by an earlier build would be
+packed into the wheel too (a removed data file would still be shipped)."""
 import pathlib
+import shutil
 import subprocess
 import sys
 import zipfile
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+SOURCES = ("rescam", "models", "inference", "lexicon", "scenes", "evaluation")
 
 
 def test_wheel_ships_one_namespace_and_the_lexicon_data(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "-v", "--no-deps", "--no-build-isolation", "-w", str(tmp_path), str(ROOT)],
-                          capture_output=True, text=True, timeout=600)
+    src, out = tmp_path / "src", tmp_path / "wheel"
+    for name in SOURCES:
+        shutil.copytree(ROOT / name, src / name, ignore=shutil.ignore_patterns("__pycache__"))
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / name, src / name)
+    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "-v", "--no-deps", "--no-build-isolation",
+                           "-w", str(out), str(src)], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     # setuptools warns (and may stop shipping it) when a folder with files is importable but unlisted
     assert "absent from the `packages` configuration" not in proc.stdout + proc.stderr
-    (wheel,) = tmp_path.glob("rescam-*.whl")
+    (wheel,) = out.glob("rescam-*.whl")
     names = zipfile.ZipFile(wheel).namelist()
     tops = {n.split("/")[0] for n in names if not n.startswith("rescam-")}
     assert tops == {"rescam"}, tops                       # no bare `models`, `inference`, ...
