@@ -10,15 +10,16 @@ import pathlib
 import shutil
 import subprocess
 import sys
+import tomllib
 import zipfile
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-SOURCES = ("rescam", "models", "inference", "lexicon", "scenes", "evaluation")
+PACKAGE_DIR = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-dir"]
 
 
 def test_wheel_ships_one_namespace_and_the_lexicon_data(tmp_path):
     src, out = tmp_path / "src", tmp_path / "wheel"
-    for name in SOURCES:
+    for name in set(PACKAGE_DIR.values()):               # the folders pyproject.toml maps into rescam
         shutil.copytree(ROOT / name, src / name, ignore=shutil.ignore_patterns("__pycache__"))
     for name in ("pyproject.toml", "README.md"):
         shutil.copy(ROOT / name, src / name)
@@ -31,8 +32,8 @@ def test_wheel_ships_one_namespace_and_the_lexicon_data(tmp_path):
     names = zipfile.ZipFile(wheel).namelist()
     tops = {n.split("/")[0] for n in names if not n.startswith("rescam-")}
     assert tops == {"rescam"}, tops                       # no bare `models`, `inference`, ...
-    for sub in ("models", "inference", "lexicon", "scenes", "evaluation"):
-        assert f"rescam/{sub}/__init__.py" in names, sub
+    for package in PACKAGE_DIR:
+        assert package.replace(".", "/") + "/__init__.py" in names, package
     data = {pathlib.PurePosixPath(n).name for n in names if n.startswith("rescam/lexicon/data/")}
     shipped = {p.name for p in (ROOT / "lexicon" / "data").glob("*.toml")}
     assert shipped and data == shipped
