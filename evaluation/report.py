@@ -40,6 +40,7 @@ from rescam.inference.estimate import PointEstimate  # noqa: E402
 from rescam.inference.iterative import METHODS  # noqa: E402
 from rescam.lexicon.phonemes import phoneme_accuracy  # noqa: E402
 from rescam.trial import ROW_KEYS  # noqa: E402
+from rescam.machine import machine_label  # noqa: E402
 
 __all__ = ["METRICS", "ORDERINGS", "load_rows", "method_label", "summary_table", "tukey_tables",
            "ordering_checks", "planned_grid", "failed_cells", "missing_cells", "timing_table", "pick_trial",
@@ -570,6 +571,7 @@ def _grid_md(directory: Path, df: pd.DataFrame) -> str:
              f"- expected grid: {'experiment.toml' if grid else 'every method x J x trial index seen'}"]
     if skipped := df.attrs.get("skipped_lines"):
         lines.append(f"- skipped malformed lines of trials.jsonl: {', '.join(map(str, skipped))}")
+    lines.append(f"- computed on: {machines_summary(df)}")
     if missing.empty:
         lines.append("- missing cells: none (every method x J has every trial)")
     for rec in missing.itertuples(index=False):
@@ -580,6 +582,15 @@ def _grid_md(directory: Path, df: pd.DataFrame) -> str:
         if gone := int(df[metric].isna().sum()):
             lines.append(f"- {name} missing (None) in {gone} of {len(df)} rows")
     return "\n".join(lines) + "\n"
+
+
+def machines_summary(df: pd.DataFrame) -> str:
+    """Which machines computed the rows (the rows' ``machine``, :func:`rescam.machine.machine_label`)
+    and how many rows each, commonest first: rows from different CPUs or installs may differ in
+    float32 rounding and, through it, in a trial's path (docs/experiments.md, "Seeds")."""
+    labels = [machine_label(m) for m in df["machine"]] if "machine" in df else ["not recorded"] * len(df)
+    counts = pd.Series(labels, dtype=object).value_counts(sort=True)
+    return "; ".join(f"{label}: {n} row{'' if n == 1 else 's'}" for label, n in counts.items()) or "no rows"
 
 
 def _timing_md(df: pd.DataFrame) -> str:

@@ -41,7 +41,7 @@ import pandas as pd  # noqa: E402
 from scipy.stats import wilcoxon  # noqa: E402
 
 from rescam.evaluation.figures import save_figure  # noqa: E402
-from rescam.evaluation.report import MAJOR_SHARE, _fmt, _md, learning_fractions  # noqa: E402  (imported lazily)
+from rescam.evaluation.report import MAJOR_SHARE, _fmt, _md, learning_fractions, machines_summary  # noqa: E402  (imported lazily)
 
 __all__ = ["has_conditions", "conditions_table", "conditions_fractions", "plot_fig_b1", "trend_table",
            "paired_table", "condition_pairs", "write_conditions_report"]
@@ -272,7 +272,8 @@ def write_conditions_report(directory: Path, df: pd.DataFrame, out: Path, near: 
     table.to_csv(out / "conditions.csv", index=False)
     sections = [f"# Conditions report: {directory}\n",
                 f"- source: `{directory / 'trials.jsonl'}`; {len(df)} rows; {table['condition'].nunique()} "
-                f"conditions; methods {', '.join(sorted(df['method'].unique()))}\n",
+                f"conditions; methods {', '.join(sorted(df['method'].unique()))}",
+                f"- computed on: {machines_summary(df)}\n",
                 "## Summary (mean ± sd (n) per condition, method and J; also conditions.csv)\n",
                 _summary_md(table)]
     fractions = conditions_fractions(df)

@@ -19,17 +19,20 @@ from typing import Any
 import numpy as np
 
 from rescam.config import RescamConfig, config_from_dict
+from rescam.machine import machine_info
 from rescam.scenes.simulate import EXPERIMENT1, SimulationSpec, simulate
 
 __all__ = ["trial_seed", "data_seed", "trial_scenes", "run_trial", "ROW_KEYS"]
 
 #: The columns of a trial row (``trials.jsonl`` / ``table.csv``); ``seconds`` and
-#: ``phase_seconds`` are timings, every other value is a function of the seeds alone.
+#: ``phase_seconds`` are timings and ``machine`` the CPU and library versions that computed the row
+#: (:func:`rescam.machine.machine_info`); every other value is a function of the seeds alone, on
+#: one machine and install (docs/experiments.md, "Seeds").
 ROW_KEYS = ("method", "n_candidates", "trial", "seed", "data_seed", "ari", "par", "reference_accuracy",
             "n_concepts", "location_words", "par_by_word", "mu", "sd_distance", "mean_angles_deg",
             "kappa", "concept_sizes", "true_concepts", "distance_mean", "distance_sd", "num_warmup", "num_samples",
             "distractor_max_distance", "mutual_information", "iteration_words", "object_words", "object_par", "object_par_by_word",
-            "learned_object_words", "seconds", "phase_seconds")
+            "learned_object_words", "seconds", "phase_seconds", "machine")
 
 
 def _stable(*parts) -> int:
@@ -90,4 +93,5 @@ def run_trial(method: str, n_candidates: int, trial: int, base_seed: int, config
         "object_words": m.get("object_words"), "object_par": m.get("object_par"),
         "object_par_by_word": m.get("object_par_by_word"), "learned_object_words": m.get("learned_object_words"),
         "seconds": time.perf_counter() - start, "phase_seconds": result.seconds,
+        "machine": machine_info(),
     }

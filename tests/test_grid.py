@@ -389,6 +389,7 @@ def test_smoke_grid_end_to_end(tmp_path, monkeypatch):
         ("baseline", 3, 0), ("baseline", 3, 1), ("truewords", 3, 0), ("truewords", 3, 1)]
     assert all(-1 <= r["ari"] <= 1 and 0 <= r["reference_accuracy"] <= 1 for r in rows)
     assert all(r["data_seed"] == data_seed(0, 3, r["trial"]) for r in rows)
+    assert all(r["machine"]["cpu"] and r["machine"]["jax"] and r["machine"]["cores"] >= 1 for r in rows)
     truewords = [r for r in rows if r["method"] == "truewords"]
     assert all(r["iteration_words"] == [] for r in truewords)
     assert "truewords" in res.output and len(pd.read_csv(tmp_path / "table.csv")) == 4

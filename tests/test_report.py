@@ -35,7 +35,8 @@ def make_row(method, j, trial, ari, par, ref, words=WORDS, mi_curve=(1.0, 1.5, 1
            "distractor_max_distance": 5.0,
            "mutual_information": [] if method == "truewords" else list(mi_curve),
            "iteration_words": [], "object_words": None, "object_par": None, "object_par_by_word": None,
-           "learned_object_words": None, "seconds": 2.0 + trial, "phase_seconds": {}}
+           "learned_object_words": None, "seconds": 2.0 + trial, "phase_seconds": {},
+           "machine": {"cpu": "test CPU", "vector": ["avx2"], "cores": 2}}
     assert set(row) == set(ROW_KEYS)
     return row
 
@@ -196,6 +197,8 @@ def test_report_files_and_links(report):
         assert (out / link).read_bytes()[:8] == PNG
     for section in ("## Summary", "## Orderings", "## Tukey", "## Table 10", "## Compute time", "missing cells: none"):
         assert section in text
+    n_rows = len(rp.load_rows(out.parent))
+    assert f"- computed on: test CPU (avx2), 2 cores: {n_rows} rows" in text
     assert len(pd.read_csv(out / "summary.csv")) == 10
     assert len(pd.read_csv(out / "tukey.csv")) == 3 * 2 * 10
     assert "skipped malformed lines of trials.jsonl: 62" in text

@@ -80,6 +80,7 @@ def test_conditions_report_links_fig_b1(grid):
     text = path.read_text()
     assert "Fig. B1" in text and "(figB1_ari.png)" in text and "(figB1_par.png)" in text
     assert "(figB1_reference.png)" in text
+    assert f"- computed on: not recorded: {len(load_rows(grid))} rows" in text     # rows without ``machine``
     for name in ("figB1_ari.png", "figB1_par.png", "figB1_reference.png", "conditions.csv"):
         assert (path.parent / name).stat().st_size > 0
     assert len(pd.read_csv(path.parent / "conditions.csv")) == 20
