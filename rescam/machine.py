@@ -48,11 +48,14 @@ def _version(name: str) -> str | None:
 
 def source_commit(path: str | Path = Path(__file__).parent) -> str | None:
     """The git commit of the checkout holding ``path`` (12 hex digits, '+modified' when tracked
-    files differ from it), or None outside a git checkout or without git."""
+    files differ from it), or None outside a git checkout, without git, or where ``path`` holds no
+    tracked file (a non-editable install into a virtual environment inside a checkout)."""
     def git(*args: str) -> str:
         return subprocess.run(["git", "-C", str(path), *args], capture_output=True, text=True,
                               check=True, timeout=10).stdout.strip()
     try:
+        if not git("ls-files", "--", "."):
+            return None
         commit = git("rev-parse", "--short=12", "HEAD")
         modified = bool(git("status", "--porcelain", "--untracked-files=no"))
     except (OSError, subprocess.SubprocessError):

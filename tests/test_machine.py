@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import tempfile
+from pathlib import Path
+
 import pandas as pd
 
 from rescam.evaluation.report import machines_summary
@@ -44,6 +47,9 @@ def test_source_commit_names_the_checkout_and_none_outside_one(tmp_path):
     assert commit is not None and all(c in "0123456789abcdef" for c in commit.split("+")[0])
     assert len(commit.split("+")[0]) == 12 and commit.split("+")[1:] in ([], ["modified"])
     assert source_commit(tmp_path) is None
+    with tempfile.TemporaryDirectory(dir=Path(__file__).parent.parent) as inside:   # in the checkout, untracked
+        (Path(inside) / "machine.py").write_text("")
+        assert source_commit(inside) is None
 
 
 def test_machine_info_without_cpuinfo_still_names_a_cpu(tmp_path):
