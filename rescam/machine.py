@@ -11,6 +11,7 @@ package runs from a git checkout (an editable install, as the README sets up).
 
 from __future__ import annotations
 
+import copy
 import functools
 import os
 import platform
@@ -47,8 +48,8 @@ def _version(name: str) -> str | None:
 
 
 def source_commit(path: str | Path = Path(__file__).parent) -> str | None:
-    """The git commit of the checkout holding ``path`` (12 hex digits, '+modified' when tracked
-    files differ from it), or None outside a git checkout, without git, or where ``path`` holds no
+    """The git commit of the checkout holding ``path`` (12 hex digits, '+modified' when a tracked
+    Python file differs from it; results and configs written beside the code do not count), or None outside a git checkout, without git, or where ``path`` holds no
     tracked file (a non-editable install into a virtual environment inside a checkout)."""
     def git(*args: str) -> str:
         return subprocess.run(["git", "-C", str(path), *args], capture_output=True, text=True,
@@ -57,17 +58,22 @@ def source_commit(path: str | Path = Path(__file__).parent) -> str | None:
         if not git("ls-files", "--", "."):
             return None
         commit = git("rev-parse", "--short=12", "HEAD")
-        modified = bool(git("status", "--porcelain", "--untracked-files=no"))
+        modified = bool(git("status", "--porcelain", "--untracked-files=no", "--", "*.py"))
     except (OSError, subprocess.SubprocessError):
         return None
     return commit + ("+modified" if modified else "")
 
 
-@functools.lru_cache(maxsize=4)
 def machine_info(cpuinfo: str | Path = "/proc/cpuinfo") -> dict:
     """The CPU (model, vector extensions, cores), the versions of Python and of :data:`PACKAGES`
-    and the source commit (:func:`source_commit`), as a JSON-able dict. Off Linux the model is
-    ``platform.processor()`` and the extensions are unknown (empty). Computed once per process."""
+    and the source commit (:func:`source_commit`), as a JSON-able dict (a fresh copy; computed
+    once per process). Off Linux the model is ``platform.processor()`` and the extensions are
+    unknown (empty)."""
+    return copy.deepcopy(_machine_info(str(cpuinfo)))
+
+
+@functools.lru_cache(maxsize=4)
+def _machine_info(cpuinfo: str) -> dict:
     try:
         model, flags = _cpuinfo(Path(cpuinfo).read_text())
     except OSError:

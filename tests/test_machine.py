@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import subprocess
 import tempfile
 from pathlib import Path
 
@@ -40,6 +41,8 @@ def test_machine_info_lists_the_vector_extensions_widest_first(tmp_path):
     assert info["vector"] == ["avx2", "fma", "avx", "sse4_2"]      # no avx512f on processor 0
     assert info["jax"] and info["numpy"] and info["python"].count(".") == 2
     assert machine_label(info).startswith("AMD EPYC 7B13 (avx2 fma avx sse4_2), ")
+    info["vector"].append("changed")                        # a row's copy, not the cached record
+    assert machine_info(path)["vector"] == ["avx2", "fma", "avx", "sse4_2"]
 
 
 def test_source_commit_names_the_checkout_and_none_outside_one(tmp_path):
@@ -47,7 +50,8 @@ def test_source_commit_names_the_checkout_and_none_outside_one(tmp_path):
     assert commit is not None and all(c in "0123456789abcdef" for c in commit.split("+")[0])
     assert len(commit.split("+")[0]) == 12 and commit.split("+")[1:] in ([], ["modified"])
     assert source_commit(tmp_path) is None
-    with tempfile.TemporaryDirectory(dir=Path(__file__).parent.parent) as inside:   # in the checkout, untracked
+    repo = Path(__file__).parent.parent
+    with tempfile.TemporaryDirectory(dir=repo) as inside:                  # in the checkout, untracked
         (Path(inside) / "machine.py").write_text("")
         assert source_commit(inside) is None
 
@@ -65,3 +69,22 @@ def test_report_counts_rows_per_machine_and_old_rows_as_not_recorded(tmp_path):
     assert machines_summary(df) == ("CPU A (avx512f avx2), 2 cores; jax 0.10.2, numba 0.68.1: 2 rows; "
                                     "CPU B (avx2), 2 cores; jax 0.10.2, numba 0.68.1; source 0123456789ab+modified: 1 row; not recorded: 1 row")
     assert machines_summary(pd.DataFrame({"ari": [0.5]})) == "not recorded: 1 row"
+
+
+def test_source_commit_marks_changed_python_files_only(tmp_path):
+    """'+modified' for a changed tracked .py file; a changed result file (progress.json, written
+    beside the code by a running grid) leaves the commit clean."""
+    def git(*args):
+        subprocess.run(["git", "-C", str(tmp_path), "-c", "user.name=t", "-c", "user.email=t@t", *args],
+                       check=True, capture_output=True)
+    (tmp_path / "code.py").write_text("x = 1\n")
+    (tmp_path / "progress.json").write_text("{}\n")
+    git("init", "-q")
+    git("add", ".")
+    git("commit", "-q", "-m", "c")
+    clean = source_commit(tmp_path)
+    assert clean is not None and "+" not in clean
+    (tmp_path / "progress.json").write_text('{"done": 1}\n')
+    assert source_commit(tmp_path) == clean
+    (tmp_path / "code.py").write_text("x = 2\n")
+    assert source_commit(tmp_path) == clean + "+modified"
