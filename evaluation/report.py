@@ -39,8 +39,8 @@ from rescam.evaluation.metrics import TrueConcept  # noqa: E402
 from rescam.inference.estimate import PointEstimate  # noqa: E402
 from rescam.inference.iterative import METHODS  # noqa: E402
 from rescam.lexicon.phonemes import phoneme_accuracy  # noqa: E402
-from rescam.trial import ROW_KEYS  # noqa: E402
 from rescam.machine import machine_label  # noqa: E402
+from rescam.trial import ROW_KEYS  # noqa: E402
 
 __all__ = ["METRICS", "ORDERINGS", "load_rows", "method_label", "summary_table", "tukey_tables",
            "ordering_checks", "planned_grid", "failed_cells", "missing_cells", "timing_table", "pick_trial",

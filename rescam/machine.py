@@ -48,9 +48,10 @@ def _version(name: str) -> str | None:
 
 
 def source_commit(path: str | Path = Path(__file__).parent) -> str | None:
-    """The git commit of the checkout holding ``path`` (12 hex digits, '+modified' when a tracked
-    Python file differs from it; results and configs written beside the code do not count), or None outside a git checkout, without git, or where ``path`` holds no
-    tracked file (a non-editable install into a virtual environment inside a checkout)."""
+    """The git commit of the checkout holding ``path``: 12 hex digits, '+modified' when a tracked
+    Python file differs from it (results and configs written beside the code do not count).
+    None outside a git checkout, without git, or where ``path`` holds no tracked file (a
+    non-editable install into a virtual environment inside a checkout)."""
     def git(*args: str) -> str:
         return subprocess.run(["git", "-C", str(path), *args], capture_output=True, text=True,
                               check=True, timeout=10).stdout.strip()
