@@ -59,7 +59,8 @@ def source_commit(path: str | Path = Path(__file__).parent) -> str | None:
         if not git("ls-files", "--", "."):
             return None
         commit = git("rev-parse", "--short=12", "HEAD")
-        modified = bool(git("status", "--porcelain", "--untracked-files=no", "--", "*.py"))
+        # ':(top)': every .py of the checkout, not only those under ``path`` (git's default)
+        modified = bool(git("status", "--porcelain", "--untracked-files=no", "--", ":(top)*.py"))
     except (OSError, subprocess.SubprocessError):
         return None
     return commit + ("+modified" if modified else "")

@@ -72,19 +72,23 @@ def test_report_counts_rows_per_machine_and_old_rows_as_not_recorded(tmp_path):
 
 
 def test_source_commit_marks_changed_python_files_only(tmp_path):
-    """'+modified' for a changed tracked .py file; a changed result file (progress.json, written
-    beside the code by a running grid) leaves the commit clean."""
+    """'+modified' for a changed tracked .py file anywhere in the checkout, also outside the
+    package's own folder (rescam/ beside inference/, lexicon/, ...); a changed result file
+    (progress.json, written beside the code by a running grid) leaves the commit clean."""
     def git(*args):
         subprocess.run(["git", "-C", str(tmp_path), "-c", "user.name=t", "-c", "user.email=t@t", *args],
                        check=True, capture_output=True)
-    (tmp_path / "code.py").write_text("x = 1\n")
+    for name in ("pkg/code.py", "other/kernel.py"):
+        (tmp_path / name).parent.mkdir()
+        (tmp_path / name).write_text("x = 1\n")
     (tmp_path / "progress.json").write_text("{}\n")
     git("init", "-q")
     git("add", ".")
     git("commit", "-q", "-m", "c")
-    clean = source_commit(tmp_path)
+    pkg = tmp_path / "pkg"
+    clean = source_commit(pkg)
     assert clean is not None and "+" not in clean
     (tmp_path / "progress.json").write_text('{"done": 1}\n')
-    assert source_commit(tmp_path) == clean
-    (tmp_path / "code.py").write_text("x = 2\n")
-    assert source_commit(tmp_path) == clean + "+modified"
+    assert source_commit(pkg) == clean
+    (tmp_path / "other/kernel.py").write_text("x = 2\n")
+    assert source_commit(pkg) == clean + "+modified"
