@@ -32,6 +32,7 @@ import numpy as np
 
 from rescam.config import config_to_toml, load_config
 from rescam.inference.iterative import METHODS, PHASES
+from rescam.machine import machine_info, machine_label
 from rescam.trial import run_trial
 
 HEADER = ["method", "J", "trials", "seconds/trial"] + [f"{p} [s]" for p in PHASES] + ["other [s]"]
@@ -39,8 +40,10 @@ HEADER = ["method", "J", "trials", "seconds/trial"] + [f"{p} [s]" for p in PHASE
 
 def _machine() -> str:
     load = " / ".join(f"{x:.2f}" for x in os.getloadavg())
+    # the CPU's model and vector extensions too: the same trial ran 1.85x slower on an AVX2-only
+    # EPYC than on the machine of 2026-12-15 (docs/experiments.md, "Seeds")
     return (f"{datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC; {platform.machine()}, "
-            f"{os.cpu_count()} cores, Python {platform.python_version()}; load average {load}")
+            f"Python {platform.python_version()}; {machine_label(machine_info())}; load average {load}")
 
 
 def _row(method: str, J: int, rows: list[dict]) -> list[str]:

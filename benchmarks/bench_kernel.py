@@ -120,6 +120,7 @@ from numpyro.infer.reparam import CircularReparam  # noqa: E402
 from rescam.config import load_config  # noqa: E402
 from rescam.inference.conditionals import Data, update_discrete  # noqa: E402
 from rescam.inference.kernel import ReSCAMGibbs  # noqa: E402
+from rescam.machine import machine_info  # noqa: E402
 from rescam.models.distributions import ChineseRestaurantProcess  # noqa: E402
 from rescam.models.rescam import Hyper, rescam_model  # noqa: E402
 from rescam.scenes import simulate_experiment1  # noqa: E402
@@ -407,15 +408,10 @@ def load_avg() -> str:
 
 
 def machine() -> str:
-    cpu = platform.processor() or "cpu"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return (f"{platform.node()}: {cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}; "
+    info = machine_info()
+    vector = " ".join(info.get("vector") or []) or "extensions unknown"
+    return (f"{platform.node()}: {info.get('cpu') or platform.processor() or 'cpu'} ({vector}), {os.cpu_count()} cores, "
+            f"{platform.system()} {platform.release()}; "
             f"Python {platform.python_version()}, jax {jax.__version__}, numpyro {numpyro.__version__}, "
             f"arviz {az.__version__}, backend {jax.default_backend()}, "
             f"x64={'on' if jax.config.jax_enable_x64 else 'off'}")
