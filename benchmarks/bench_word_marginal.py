@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""ReSCAM+O's sum over the word positions (z^R, z^O): the factored form against the pair table.
+"""ReSCAM+O's sum over the word positions (z^R, z^O): the factored forms against the pair table.
 
 Run from the repository root::
 
@@ -9,16 +9,20 @@ Run from the repository root::
 Every sweep of :class:`rescam.inference.kernel_o.ReSCAMOGibbs` needs
 log p(w_n | C^R_n = s, C^O_n = k) with both word positions summed out (eqs. 20-23). The
 *baseline* builds the [N, T, T, S, K] table of every (z^R, z^O) pair
-(``conditionals_o.log_word_pair_table``) and takes its logsumexp, as the kernel did before; the
-*factored* form (``conditionals_o.log_word_marginal``) sums sum_{i != i'} e^{a_i + b_i'} as
-sum_i e^{a_i} sum_{i' != i} e^{b_i'}, a factor T less work. Both are measured in the same run:
+(``conditionals_o.log_word_pair_table``) and takes its logsumexp, as the kernel did before
+2026-12-15; the *factored* form (``conditionals_o.log_word_marginal``) sums
+sum_{i != i'} e^{a_i + b_i'} as sum_i e^{a_i} sum_{i' != i} e^{b_i'}, a factor T less work. Its
+inner leave-one-out sum is measured twice: *dense* over the T x T off-diagonal
+(``_leave_one_out_lse_dense``, the kernel of 2026-12-15 to 12-18) and in O(T)
+(``_leave_one_out_lse``, the kernel now). All three are measured in the same run:
 
 (a) the term alone, jitted and vmapped over L = 10 lists (N = 76, S = 10, K = 5, V = 128),
     150 calls (one fit's sweeps), T in {4, 8, 16, 24} (the padded word buckets);
 (b) a whole ReSCAM+O fit of Algorithm 1 (10 word lists, 1 chain, Table 8's 50 + 100 sweeps,
     Experiment II scenes at J = 10, ``simulate_experiment2(10, seed=3)``) with each form patched
-    into ``conditionals_o._tables``; seconds per fit after a warm-up fit of the same shape, and
-    whether both give the same draws (same key).
+    into ``conditionals_o``; seconds per fit after a warm-up fit of the same shape, and whether
+    the forms give the same discrete draws as the baseline (same key; float32 rounding differs
+    between the forms, so a draw can part where two choices are within rounding).
 
 Prints a Markdown table and writes it to ``benchmarks/results/word_marginal.md`` (``--out``).
 """
@@ -38,6 +42,7 @@ from rescam.config import load_config
 from rescam.inference import conditionals_o as co
 from rescam.inference.iterative import learn_concepts, padded_arrays
 from rescam.jaxsetup import configure_jax
+from rescam.machine import machine_info, machine_label
 from rescam.scenes import simulate_experiment2
 
 L, N, S, K, V = 10, 76, 10, 5, 128
@@ -50,6 +55,23 @@ def pair_table_marginal(data, phi, phi_o, psi):
 
 def factored_marginal(data, phi, phi_o, psi):
     return co.log_word_marginal(*co._word_factors(data, phi, phi_o, psi), data.word_mask)
+
+
+def dense_marginal(data, phi, phi_o, psi):
+    with _dense_loo():
+        return factored_marginal(data, phi, phi_o, psi)
+
+
+class _dense_loo:
+    """Within the block, log_word_marginal takes the dense leave-one-out sum (the kernel of
+    2026-12-15 to 12-18); traced functions keep what they saw when traced."""
+
+    def __enter__(self):
+        self.saved = co._leave_one_out_lse
+        co._leave_one_out_lse = co._leave_one_out_lse_dense
+
+    def __exit__(self, *exc):
+        co._leave_one_out_lse = self.saved
 
 
 def term_inputs(t: int, rng):
@@ -78,10 +100,13 @@ def part_a(ts, repeats: int) -> list[list[str]]:
     for t in ts:
         args = term_inputs(t, rng)
         base = time_term(pair_table_marginal, args, 150, repeats)
+        dense = time_term(dense_marginal, args, 150, repeats)
         new = time_term(factored_marginal, args, 150, repeats)
-        diff = jax.vmap(pair_table_marginal, in_axes=AXES)(*args) - jax.vmap(factored_marginal, in_axes=AXES)(*args)
-        err = float(jnp.max(jnp.abs(diff)))
-        rows.append([f"(a) term, T = {t}", f"{base:.3f}", f"{new:.3f}", f"{base / new:.1f}", f"max abs diff {err:.1e}"])
+        want = jax.vmap(pair_table_marginal, in_axes=AXES)(*args)
+        err = max(float(jnp.max(jnp.abs(want - jax.vmap(f, in_axes=AXES)(*args))))
+                  for f in (dense_marginal, factored_marginal))
+        rows.append([f"(a) term, T = {t}", f"{base:.3f}", f"{dense:.3f}", f"{new:.3f}", f"{base / new:.1f}",
+                     f"{dense / new:.1f}", f"max abs diff {err:.1e}"])
     return rows
 
 
@@ -114,8 +139,11 @@ def part_b(repeats: int, split: float) -> list[list[str]]:
         return t._replace(words_sum=pair_table_marginal(data, sites["phi"], sites["phi_O"], sites["psi"]))
 
     results = {}
-    for name, tables in (("baseline", baseline_tables), ("factored", original)):
+    for name, tables in (("baseline", baseline_tables), ("dense", original), ("factored", original)):
         co._tables = tables
+        saved_loo = co._leave_one_out_lse
+        if name == "dense":
+            co._leave_one_out_lse = co._leave_one_out_lse_dense
         jax.clear_caches()
         try:
             learn_concepts(arrays, cfg, ids, mask, vocabs, seed=0, model="rescam+o")      # trace + compile
@@ -125,13 +153,17 @@ def part_b(repeats: int, split: float) -> list[list[str]]:
                 fit = learn_concepts(arrays, cfg, ids, mask, vocabs, seed=1, model="rescam+o")
                 best = min(best, time.perf_counter() - start)
         finally:
-            co._tables = original
+            co._tables, co._leave_one_out_lse = original, saved_loo
         results[name] = (best, fit)
-    (b, fb), (n, fn) = results["baseline"], results["factored"]
-    same = all(np.array_equal(fb.samples[k], fn.samples[k]) for k in ("C", "pi", "z", "z_O", "C_O"))
+    (b, fb), (d, fd), (n, fn) = results["baseline"], results["dense"], results["factored"]
+
+    def same(f):
+        return all(np.array_equal(fb.samples[k], f.samples[k]) for k in ("C", "pi", "z", "z_O", "C_O"))
+    check = "; ".join(f"{label}: {'same discrete draws' if same(f) else 'draws part (float rounding)'}"
+                      for label, f in (("dense", fd), ("O(T)", fn)))
     shape = f"T = {ids.shape[2]}, V = {len(vocabs[0])}"
-    return [[f"(b) ReSCAM+O fit, 10 lists, {shape}", f"{b:.2f}", f"{n:.2f}", f"{b / n:.1f}",
-             "same discrete draws" if same else "draws differ (float rounding)"]]
+    return [[f"(b) ReSCAM+O fit, 10 lists, {shape}", f"{b:.2f}", f"{d:.2f}", f"{n:.2f}", f"{b / n:.1f}",
+             f"{d / n:.1f}", check]]
 
 
 def main(argv=None) -> None:
@@ -142,9 +174,11 @@ def main(argv=None) -> None:
     configure_jax()
     repeats = 1 if args.quick else 3
     rows = part_a((8,) if args.quick else (4, 8, 16, 24), repeats) + part_b(repeats, 0.25)
-    head = ["what", "baseline s (pair table)", "factored s", "ratio", "check"]
+    head = ["what", "pair table [s]", "factored, dense leave-one-out [s]", "factored, O(T) leave-one-out [s]",
+            "pair table / O(T)", "dense / O(T)", "check"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)] + ["| " + " | ".join(r) + " |" for r in rows]
     text = (f"# ReSCAM+O word-position sum: pair table vs factored ({time.strftime('%Y-%m-%d %H:%M')})\n\n"
+            f"Machine: {machine_label(machine_info())}.\n\n"
             f"Command: `.venv/bin/python benchmarks/bench_word_marginal.py{' --quick' if args.quick else ''}`. "
             f"Best of {repeats}; seconds of wall time on this machine (other work may share its cores).\n\n"
             + "\n".join(lines) + "\n")

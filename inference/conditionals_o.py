@@ -106,10 +106,30 @@ def log_word_pair_table(data: DataO, phi, phi_o, psi):
 
 
 def _leave_one_out_lse(b):
-    """logsumexp over every position but i, for each i, along axis 1: [N, T, K] -> [N, T, K].
-    Dense over the T x T off-diagonal (T <= 24) rather than a prefix/suffix cumulative
-    logsumexp, which XLA lowers to a slower loop on CPU; never a subtraction in exp space,
-    which loses the value where one term dominates."""
+    """logsumexp over every position but i, for each i, along axis 1: [N, T, K] -> [N, T, K], in
+    O(T) per (n, k), with no cancellation where one term dominates.
+
+    Shifted by the maximum m1 (at i1), the sum S = sum_j e^{b_j - m1} holds the term 1 of i1, so
+    for i != i1 the subtraction S - e^{b_i - m1} >= 1 loses nothing but rounding (relative error
+    <= T * float32 eps). For i = i1 the sum of the others is taken afresh, shifted by the second
+    largest m2; it is -inf when i1 is the only real position. (The dense [N, T, T, K] form this
+    replaces took 55 % of a ReSCAM+O fit at T = 24, benchmarks/results/word_marginal.md.)"""
+    t = b.shape[1]
+    is_top = jnp.arange(t)[None, :, None] == jnp.argmax(b, axis=1)[:, None, :]   # [N, T, K]
+    m1 = jnp.max(b, axis=1)
+    rest = jnp.where(is_top, -jnp.inf, b)
+    m2 = jnp.max(rest, axis=1)
+    ok1, ok2 = jnp.isfinite(m1), jnp.isfinite(m2)
+    e1 = jnp.exp(b - jnp.where(ok1, m1, 0.0)[:, None])
+    not_top = m1[:, None] + jnp.log(jnp.sum(e1, axis=1)[:, None] - e1)
+    e2 = jnp.exp(rest - jnp.where(ok2, m2, 0.0)[:, None])
+    top = jnp.where(ok2, m2 + jnp.log(jnp.sum(e2, axis=1)), -jnp.inf)
+    return jnp.where(is_top, top[:, None], jnp.where(ok1[:, None], not_top, -jnp.inf))
+
+
+def _leave_one_out_lse_dense(b):
+    """:func:`_leave_one_out_lse` as a dense logsumexp over the T x T off-diagonal: the reference
+    the tests and benchmarks/bench_word_marginal.py compare against."""
     off = ~jnp.eye(b.shape[1], dtype=bool)
     return jax.nn.logsumexp(jnp.where(off[None, :, :, None], b[:, None, :, :], -jnp.inf), axis=2)
 

@@ -129,6 +129,34 @@ def test_enumeration_test_has_power(fitted):
         assert _tv(counts, q) > tol, change
 
 
+def test_leave_one_out_lse_matches_dense():
+    """The O(T) leave-one-out logsumexp against the dense T x T one, on rows built to break a
+    naive form: one term 80 nats above the rest (exp-space subtraction S - e_i at the maximum
+    would give log of rounding noise), ties at the maximum, a single real position (its own
+    entry must be -inf), only padding, and random spreads of 30 nats. Tolerance: float32
+    rounding of a logsumexp over <= 12 terms of size <= 100 (1e-4 absolute)."""
+    from rescam.inference.conditionals_o import _leave_one_out_lse, _leave_one_out_lse_dense
+
+    rng = np.random.default_rng(11)
+    t, k = 12, 3
+    b = rng.normal(0.0, 30.0, (8, t, k)).astype(np.float32)
+    b[0, :, 0] = -5.0
+    b[0, 4, 0] = 75.0                      # one dominant term
+    b[1, [2, 7], :] = 40.0                 # ties at the maximum
+    b[2, 1:, :] = -np.inf                  # one real position
+    b[3] = -np.inf                         # padding only
+    b[4, 6:, :] = -np.inf                  # padded tail
+    got = np.asarray(_leave_one_out_lse(jnp.asarray(b)))
+    want = np.asarray(_leave_one_out_lse_dense(jnp.asarray(b)))
+    assert not np.any(np.isnan(got))
+    np.testing.assert_array_equal(np.isfinite(got), np.isfinite(want))
+    fin = np.isfinite(want)
+    np.testing.assert_allclose(got[fin], want[fin], atol=1e-4, rtol=0)
+    assert np.isneginf(got[2, 0]).all() and np.isfinite(got[2, 1:]).all()
+    # at the dominant term: the log-sum of the eleven others at -5, not of rounding noise
+    np.testing.assert_allclose(got[0, 4, 0], -5.0 + np.log(11.0), atol=1e-5)
+
+
 def test_word_marginal_matches_pair_table():
     """The sampler's O(T) sum over (z^R, z^O) (log_word_marginal) against logsumexp of the full
     pair table of eqs. (20)-(23), on utterances of 1, 2, 3 and 6 words in a padded [N, 6] array,
