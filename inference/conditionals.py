@@ -77,9 +77,14 @@ def concept_angle_loglik(data: Data, rest, c, kappa, angles):
     ``angles`` [M, S] -> [M, S]: each scene is scored at the angle of its own concept C_n."""
     a_n = angles[:, c]  # [M, N]
     k_n = kappa[c]
-    # von_mises_logpdf with its normaliser taken once per scene, not per (angle, candidate)
+    # von_mises_logpdf with its normaliser taken once per scene, not per (angle, candidate), and
+    # cos(theta - a) = cos theta cos a + sin theta sin a, so that the M x N x J cosines of the
+    # grid proposal are products: a J = 20 fit 1.9x faster, J = 3 unchanged (float32 rounding
+    # differs by ~1e-7; benchmarks/results/nu_target.md)
     log_norm = LOG_2PI + jnp.log(i0e(k_n))
-    cos_term = k_n[:, None] * (jnp.cos(data.angle - a_n[..., None]) - 1.0)  # [M, N, J]
+    cos_diff = (jnp.cos(a_n)[..., None] * jnp.cos(data.angle)
+                + jnp.sin(a_n)[..., None] * jnp.sin(data.angle))             # [M, N, J]
+    cos_term = k_n[:, None] * (cos_diff - 1.0)
     per_scene = logsumexp(rest + cos_term, axis=-1) - log_norm
     return per_scene @ jax.nn.one_hot(c, angles.shape[1], dtype=per_scene.dtype)
 

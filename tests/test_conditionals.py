@@ -157,6 +157,32 @@ def test_reference_table_matches_joint(problem):
     assert np.all(np.isneginf(ref[1, 1:])) and np.all(np.isfinite(ref[1, 0])), "scene 1: only candidate 0 (beyond e)"
 
 
+def test_concept_angle_loglik_matches_von_mises(problem):
+    """The collapsed target of the nu move (pi summed out), which takes cos(theta - a) as
+    cos theta cos a + sin theta sin a, against scipy's von Mises log density in float64: for every
+    grid angle a and concept s, the sum over the scenes of s of logsumexp_j(rest + log vM). The
+    angles include each scene's own candidate angles (theta = a, where the cosine is flattest) and
+    kappa up to 50 (a cosine error of 1e-7 costs kappa * 1e-7 there). Tolerance 1e-4 absolute:
+    float32 rounding of sums of <= 2 scenes' terms of size <= 60."""
+    hyper = _hyper("crp")
+    data, sites = problem["data"], problem["sites"]
+    c = jnp.asarray(sites["C"])
+    kappa = np.array([2.0, 50.0, 0.7], np.float32)
+    angles = np.concatenate([np.linspace(-np.pi, np.pi, 7), problem["x"][:, :, 1].ravel()[:8]])
+    angles = np.repeat(angles[:, None], S, axis=1).astype(np.float32)      # [M, S]
+    rest = cond.log_candidate_rest(data, sites["mu"], sites["lam"], hyper.e)
+    got = np.asarray(cond.concept_angle_loglik(data, rest, c, jnp.asarray(kappa), jnp.asarray(angles)))
+    rest64, theta = np.asarray(rest, np.float64), problem["x"][:, :, 1].astype(np.float64)
+    want = np.zeros_like(got, np.float64)
+    for m in range(angles.shape[0]):
+        for n in range(N):
+            k = int(sites["C"][n])
+            logpdf = stats.vonmises.logpdf(theta[n], kappa[k], loc=float(angles[m, k]))
+            want[m, k] += special.logsumexp(rest64[n] + logpdf)
+    assert np.all(np.isfinite(got))
+    np.testing.assert_allclose(got, want, atol=1e-4, rtol=0)
+
+
 def test_word_table_matches_joint(problem):
     """softmax_i log_word_table[n, :, s] == p(z_n = i | C_n = s, rest) from the log joint."""
     hyper = _hyper("crp")
