@@ -79,7 +79,7 @@ def concept_angle_loglik(data: Data, rest, c, kappa, angles):
     k_n = kappa[c]
     # von_mises_logpdf with its normaliser taken once per scene, not per (angle, candidate), and
     # cos(theta - a) = cos theta cos a + sin theta sin a, so that the M x N x J cosines of the
-    # grid proposal are products: a J = 20 fit 1.9x faster, J = 3 unchanged (float32 rounding
+    # grid proposal are products: a J = 20 fit 1.9x faster, a J = 3 fit 0.9x (float32 rounding
     # differs by ~1e-7; benchmarks/results/nu_target.md)
     log_norm = LOG_2PI + jnp.log(i0e(k_n))
     cos_diff = (jnp.cos(a_n)[..., None] * jnp.cos(data.angle)

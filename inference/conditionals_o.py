@@ -112,8 +112,9 @@ def _leave_one_out_lse(b):
     Shifted by the maximum m1 (at i1), the sum S = sum_j e^{b_j - m1} holds the term 1 of i1, so
     for i != i1 the subtraction S - e^{b_i - m1} >= 1 loses nothing but rounding (relative error
     <= T * float32 eps). For i = i1 the sum of the others is taken afresh, shifted by the second
-    largest m2; it is -inf when i1 is the only real position. (The dense [N, T, T, K] form this
-    replaces took 55 % of a ReSCAM+O fit at T = 24, benchmarks/results/word_marginal.md.)"""
+    largest m2; it is -inf when i1 is the only real position. (It replaced a dense [N, T, T, K]
+    sum, :func:`_leave_one_out_lse_dense`: the word term 2.4x faster at T = 24,
+    benchmarks/results/word_marginal.md.)"""
     t = b.shape[1]
     is_top = jnp.arange(t)[None, :, None] == jnp.argmax(b, axis=1)[:, None, :]   # [N, T, K]
     m1 = jnp.max(b, axis=1)
