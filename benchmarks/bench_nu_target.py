@@ -32,13 +32,13 @@ from jax.scipy.special import i0e, logsumexp
 
 from rescam.config import load_config
 from rescam.inference import conditionals as cond
-from rescam.inference.iterative import learn_concepts, padded_arrays
+from rescam.inference.iterative import padded_arrays
 from rescam.jaxsetup import configure_jax
 from rescam.machine import machine_info, machine_label
 from rescam.scenes import simulate_experiment1
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_word_marginal import _lists  # noqa: E402
+from bench_word_marginal import _lists, best_fit  # noqa: E402
 
 
 def difference_form(data, rest, c, kappa, angles):
@@ -53,17 +53,10 @@ def difference_form(data, rest, c, kappa, angles):
 def time_fit(form, arrays, cfg, ids, mask, vocabs, repeats: int):
     original = cond.concept_angle_loglik
     cond.concept_angle_loglik = form
-    jax.clear_caches()
     try:
-        learn_concepts(arrays, cfg, ids, mask, vocabs, seed=0, model="rescam")      # trace + compile
-        best, fit = np.inf, None
-        for _ in range(repeats):
-            start = time.perf_counter()
-            fit = learn_concepts(arrays, cfg, ids, mask, vocabs, seed=1, model="rescam")
-            best = min(best, time.perf_counter() - start)
+        return best_fit(arrays, cfg, ids, mask, vocabs, repeats, "rescam")
     finally:
         cond.concept_angle_loglik = original
-    return best, fit
 
 
 def main(argv=None) -> None:

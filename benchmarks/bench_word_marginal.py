@@ -30,6 +30,7 @@ Prints a Markdown table and writes it to ``benchmarks/results/word_marginal.md``
 from __future__ import annotations
 
 import argparse
+import contextlib
 import time
 from pathlib import Path
 
@@ -127,6 +128,19 @@ def _lists(scene_set, split: float, rng):
     return out
 
 
+def best_fit(arrays, cfg, ids, mask, vocabs, repeats: int, model: str):
+    """(best seconds, last Fit) of ``repeats`` fits of one shape, after a warm-up fit that traces
+    and compiles it; JAX's caches are cleared first, so a patched term is traced afresh."""
+    jax.clear_caches()
+    learn_concepts(arrays, cfg, ids, mask, vocabs, seed=0, model=model)      # trace + compile
+    best, fit = np.inf, None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fit = learn_concepts(arrays, cfg, ids, mask, vocabs, seed=1, model=model)
+        best = min(best, time.perf_counter() - start)
+    return best, fit
+
+
 def part_b(repeats: int, split: float) -> list[list[str]]:
     cfg = load_config()
     ss = simulate_experiment2(10, seed=3)
@@ -141,20 +155,11 @@ def part_b(repeats: int, split: float) -> list[list[str]]:
     results = {}
     for name, tables in (("baseline", baseline_tables), ("dense", original), ("factored", original)):
         co._tables = tables
-        saved_loo = co._leave_one_out_lse
-        if name == "dense":
-            co._leave_one_out_lse = co._leave_one_out_lse_dense
-        jax.clear_caches()
         try:
-            learn_concepts(arrays, cfg, ids, mask, vocabs, seed=0, model="rescam+o")      # trace + compile
-            best, fit = np.inf, None
-            for _ in range(repeats):
-                start = time.perf_counter()
-                fit = learn_concepts(arrays, cfg, ids, mask, vocabs, seed=1, model="rescam+o")
-                best = min(best, time.perf_counter() - start)
+            with _dense_loo() if name == "dense" else contextlib.nullcontext():
+                results[name] = best_fit(arrays, cfg, ids, mask, vocabs, repeats, "rescam+o")
         finally:
-            co._tables, co._leave_one_out_lse = original, saved_loo
-        results[name] = (best, fit)
+            co._tables = original
     (b, fb), (d, fd), (n, fn) = results["baseline"], results["dense"], results["factored"]
 
     def same(f):
