@@ -20,6 +20,7 @@ from rescam.lexicon.phonemes import PhonemeSet, load_phoneme_set, romaji_to_phon
 from rescam.lexicon.recognition import (Lexicon, build_lexicon, recognition_kwargs, recognize_corpus,
                                         syllable_label, syllable_lexicon, word_to_syllable_lattice)
 from rescam.lexicon.recognizer import SimulatedRecognizer
+from rescam.lexicon.channel import ChannelSettings
 from rescam.lexicon.segmenter import Segmenter, SegmenterSettings, WordLists
 
 SLF_SUFFIXES = (".slf", ".lat", ".htk")
@@ -101,13 +102,17 @@ def settings_from_config(cfg) -> SegmenterSettings:
         warm_sweeps=s.warm_sweeps, anneal_sweeps=s.anneal_sweeps, anneal_start=s.anneal_start,
         resample_hyper=s.resample_hyper, resample_length=s.resample_length, discount_prior=(s.discount_a, s.discount_b),
         strength_prior=(s.strength_shape, s.strength_rate), length_mean=s.length_mean,
-        length_prior=(s.length_shape, s.length_rate), eos_base=s.eos_base, type_moves=s.type_moves)
+        length_prior=(s.length_shape, s.length_rate), eos_base=s.eos_base, type_moves=s.type_moves,
+        channel=ChannelSettings(eps=s.channel_eps, variants=s.channel_variants,
+                                min_utterances=s.channel_min_utterances, min_units=s.channel_min_units))
 
 
 def make_segmenter(cfg, *, units: str, lists: int, seed: int) -> Segmenter:
     """A segmenter over syllables (Sec. 3.3.1) or over the phonemes of ``segmentation.phoneme_set``."""
     if units == "syllable":
-        return Segmenter(syllable_units(), settings_from_config(cfg), n_chains=lists, seed=seed)
+        lex = syllable_lexicon()      # the channel (segmentation.channel_eps) compares syllables by phonemes
+        return Segmenter(tuple(lex), settings_from_config(cfg), n_chains=lists, seed=seed,
+                         unit_phonemes=tuple(lex.values()))
     pset = load_phoneme_set(cfg.segmentation.phoneme_set)
     # words are written with the set's separator, but a list file separates words by spaces
     sep = pset.separator if not pset.separator.isspace() else "_"

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from rescam.lexicon import ffbs, pitman_yor
+from rescam.lexicon.channel import ChannelSettings, add_channel, close_units
 from rescam.lexicon.lattice import Lattice
 from rescam.lexicon.segments import CorpusSegments, Vocabulary, corpus_segments, text_lattice
 from rescam.lexicon.type_moves import type_move_sweep
@@ -55,6 +56,7 @@ class SegmenterSettings:
     length_prior: tuple[float, float] = (50.0, 10.0)   # Gamma(shape, rate) of that mean
     eos_base: float = 0.1           # G0(EOS)
     type_moves: int = 20            # split/merge proposals after each sweep (lexicon/type_moves.py)
+    channel: ChannelSettings = ChannelSettings()   # intended words one unit from a spelling (channel.py; off)
 
     def __post_init__(self) -> None:
         checks = {
@@ -69,6 +71,16 @@ class SegmenterSettings:
         for name, ok in checks.items():
             if not ok:
                 raise ValueError(f"segmentation.{name}: invalid value {getattr(self, name)!r}")
+
+
+def channel_closeness(units, unit_phonemes=None) -> np.ndarray:
+    """The channel's unit pairs (``channel.close_units``): by the units' phoneme strings when
+    given (syllables), else every two distinct units (phoneme units are one phoneme apart)."""
+    if unit_phonemes is None:
+        return ~np.eye(len(units), dtype=bool)
+    if len(unit_phonemes) != len(units):
+        raise ValueError(f"unit_phonemes: {len(unit_phonemes)} phoneme strings for {len(units)} units")
+    return close_units(unit_phonemes)
 
 
 @dataclass
@@ -125,11 +137,12 @@ class Segmenter:
     """K chains of the lattice word segmenter over a fixed unit inventory."""
 
     def __init__(self, units, settings: SegmenterSettings | None = None, *, n_chains: int = 10,
-                 seed: int = 0, separator: str = ""):
+                 seed: int = 0, separator: str = "", unit_phonemes=None):
         if n_chains < 1:
             raise ValueError(f"n_chains must be >= 1, got {n_chains}")
         self.settings = settings or SegmenterSettings()
         self.vocab = Vocabulary(units, separator=separator)
+        self._close = channel_closeness(self.vocab.units, unit_phonemes) if self.settings.channel.active else None
         self.n_chains = n_chains
         self._seeds = np.random.SeedSequence(seed).spawn(n_chains)
         self.chains: list[_Chain] = []
@@ -149,6 +162,8 @@ class Segmenter:
         s = self.settings
         self.corpus = corpus_segments(lattices, self.vocab, max_units=s.max_units, max_paths=s.max_paths,
                                       acoustic_scale=s.acoustic_scale, lm_scale=s.lm_scale)
+        if self._close is not None:
+            self.corpus = add_channel(self.corpus, self.vocab, self._close, s.channel)
         w_off, w_units = self.vocab.arrays()
         N = self.corpus.n_utterances
         bound = int(np.sum(self.corpus.longest) + N)          # tokens (words + EOS) of any state

@@ -34,7 +34,8 @@ import math
 import numpy as np
 
 from rescam.lexicon.pitman_yor import BOS, EMPTY, EOS, HPYState
-from rescam.lexicon.segmenter import SegmenterSettings, WordLists
+from rescam.lexicon.channel import add_channel
+from rescam.lexicon.segmenter import SegmenterSettings, WordLists, channel_closeness
 from rescam.lexicon.segments import CorpusSegments, Vocabulary, corpus_segments, text_lattice
 
 __all__ = ["ReferenceHPY", "ReferenceSegmenter", "reference_forward", "reference_backward_sample",
@@ -385,7 +386,8 @@ class ReferenceSegmenter:
     chain 0 of ``Segmenter(..., seed=seed)`` draw for draw.
     """
 
-    def __init__(self, units, settings: SegmenterSettings | None = None, seed: int = 0, separator: str = ""):
+    def __init__(self, units, settings: SegmenterSettings | None = None, seed: int = 0, separator: str = "",
+                 unit_phonemes=None):
         self.settings = settings or SegmenterSettings(resample_hyper=False, type_moves=0)
         if self.settings.resample_hyper:
             raise ValueError("segmentation.resample_hyper: the reference segmenter does not resample "
@@ -394,6 +396,7 @@ class ReferenceSegmenter:
             raise ValueError("segmentation.type_moves: the reference segmenter has no type moves; "
                              "use SegmenterSettings(type_moves=0)")
         self.vocab = Vocabulary(units, separator=separator)
+        self._close = channel_closeness(self.vocab.units, unit_phonemes) if self.settings.channel.active else None
         self.n_chains = 1
         # the same stream as chain 0 of Segmenter (SeedSequence(seed).spawn(K)[0] for any K)
         self.rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
@@ -415,6 +418,8 @@ class ReferenceSegmenter:
         s = self.settings
         self.corpus = corpus_segments(lattices, self.vocab, max_units=s.max_units, max_paths=s.max_paths,
                                       acoustic_scale=s.acoustic_scale)
+        if self._close is not None:
+            self.corpus = add_channel(self.corpus, self.vocab, self._close, s.channel)
         if self.model is None:
             self.model = ReferenceHPY(len(self.vocab.units), self.vocab.words, lam=s.length_mean,
                                       g_eos=s.eos_base)

@@ -172,21 +172,27 @@ def corpus_segments(lattices, vocab: Vocabulary, *, max_units: int = 8, max_path
     if not parts:
         raise ValueError("no utterances to segment")
     n_nodes = np.array([p[4] for p in parts], np.int64)
-    node_off = np.concatenate([[0], np.cumsum(n_nodes)])
-    seg_counts = np.array([len(p[0]) for p in parts], np.int64)
-    seg_off = np.concatenate([[0], np.cumsum(seg_counts)])
+    return assemble(n_nodes, np.array([p[5] for p in parts], np.int64), tuple(lat.name for lat in lattices),
+                    np.array([len(p[0]) for p in parts], np.int64), *(np.concatenate([p[i] for p in parts])
+                                                                      for i in range(4)))
+
+
+def assemble(n_nodes, longest, names, seg_counts, seg_start, seg_end, seg_word, seg_ac) -> CorpusSegments:
+    """A :class:`CorpusSegments` from the segments of every utterance, concatenated in utterance
+    order and sorted by start node within each (``seg_counts[n]`` of them in utterance n)."""
+    seg_off = np.concatenate([[0], np.cumsum(seg_counts)]).astype(np.int64)
     out_ptr, in_ptr, in_idx = [], [], []
-    for (st, en, _, _, nn, _) in parts:
+    for n, nn in enumerate(n_nodes):
+        st, en = seg_start[seg_off[n]:seg_off[n + 1]], seg_end[seg_off[n]:seg_off[n + 1]]
         out_ptr.append(np.concatenate([[0], np.cumsum(np.bincount(st, minlength=nn))]))
         in_ptr.append(np.concatenate([[0], np.cumsum(np.bincount(en, minlength=nn))]))
         in_idx.append(np.argsort(en, kind="stable"))
     return CorpusSegments(
-        n_nodes=n_nodes, node_off=node_off, seg_off=seg_off,
-        seg_start=np.concatenate([p[0] for p in parts]), seg_end=np.concatenate([p[1] for p in parts]),
-        seg_word=np.concatenate([p[2] for p in parts]), seg_ac=np.concatenate([p[3] for p in parts]),
+        n_nodes=np.asarray(n_nodes, np.int64), node_off=np.concatenate([[0], np.cumsum(n_nodes)]).astype(np.int64),
+        seg_off=seg_off, seg_start=np.asarray(seg_start, np.int64), seg_end=np.asarray(seg_end, np.int64),
+        seg_word=np.asarray(seg_word, np.int64), seg_ac=np.asarray(seg_ac, np.float64),
         out_ptr=np.concatenate(out_ptr).astype(np.int64), in_ptr=np.concatenate(in_ptr).astype(np.int64),
-        in_idx=np.concatenate(in_idx).astype(np.int64), longest=np.array([p[5] for p in parts], np.int64),
-        names=tuple(lat.name for lat in lattices))
+        in_idx=np.concatenate(in_idx).astype(np.int64), longest=np.asarray(longest, np.int64), names=tuple(names))
 
 
 def text_lattice(units, name: str) -> Lattice:
@@ -197,4 +203,4 @@ def text_lattice(units, name: str) -> Lattice:
     return Lattice.linear(units, name=name)
 
 
-__all__ = ["Vocabulary", "CorpusSegments", "corpus_segments", "lattice_segments", "text_lattice"]
+__all__ = ["Vocabulary", "CorpusSegments", "assemble", "corpus_segments", "lattice_segments", "text_lattice"]

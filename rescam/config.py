@@ -268,6 +268,12 @@ class SegmentationSettings(_Strict):
     length_rate: PosFloat = 10.0
     eos_base: Annotated[float, Field(gt=0, lt=1)] = 0.1
     type_moves: Annotated[int, Field(ge=0)] = 20           # split/merge proposals per sweep (0: off)
+    # The substitution channel (rescam.lexicon.channel; not in the paper, off by default): a segment may
+    # stand for a word one unit away that the corpus says elsewhere, at weight channel_eps.
+    channel_eps: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = 0.0
+    channel_variants: Annotated[int, Field(ge=1)] = 4       # intended words per segment, at most
+    channel_min_utterances: Annotated[int, Field(ge=1)] = 3  # lattices an intended word must occur in
+    channel_min_units: Annotated[int, Field(ge=1)] = 2      # shortest segment that may stand for another word
 
 
 class IterativeSettings(_Strict):

@@ -1,0 +1,146 @@
+"""A substitution channel between the segmenter's words and the lattices' spellings.
+
+The word model of ``pitman_yor.py`` generates the *spelling* it sees: a misrecognised
+'hidadi' is a word type of its own, unrelated to 'hidari'.  Under the simulated recognizer
+(PER 0.2) a long word comes through intact in a minority of its tokens, and the segmenter then
+prefers a fragment that the variants share ('hi' + 'dari', 'dadi', ...) to the whole word
+(docs/algorithm1.md, "Why the rest fail").  Elsner, Goldwater & Eisenstein (2012, "Bootstrapping
+a unified model of lexical and phonetic acquisition") let the segmenter's words be *intended*
+forms with a channel to their surface forms.  This module is the smallest form of that idea on
+our segment tables: besides each segment's own spelling s, the segment may stand for an
+intended word w that differs from s in one unit,
+
+    weight(w | s) = 1          if w = s,
+                    eps        if w != s, |w| = |s| >= min_units, the two differ in exactly one
+                               unit, and those two units are one phoneme apart,
+
+where w must itself occur as a segment in at least ``min_utterances`` lattices (an intended
+word is something the corpus says, not any string) and in more lattices than s does, and at
+most ``variants`` such w per segment are kept, the most widespread first.  The channel points
+from the rarer spelling to the commoner one only: a symmetric one lets a chain settle in the
+mode where every 'hidari' is read as the rarer 'hidadi' (each token pays eps, but leaving the
+mode one utterance at a time costs a new word type each step; we saw one chain in four stay
+there on a toy corpus).  Each (segment, w) pair becomes one more segment
+with the same nodes, word w and acoustic score ``ac + log eps``.  The blocked sampler
+(``ffbs.py``) and the type moves then sum over the intended words exactly as over any other
+segments: nothing in them changes, and the lists hold intended words.
+
+The weights are not normalised over surfaces (like the lattices' acoustic scores, only their
+ratios along competing paths matter); ``eps`` is the price of one substituted unit relative
+to reading the spelling as it is.  ``eps = 0`` (the default) adds nothing.
+
+Example::
+
+    >>> import numpy as np
+    >>> close = close_units([("h", "i"), ("f", "i"), ("d", "a")])
+    >>> close.astype(int).tolist()
+    [[0, 1, 0], [1, 0, 0], [0, 0, 0]]
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass
+
+import numpy as np
+from rapidfuzz.distance import Levenshtein
+
+from rescam.lexicon.segments import CorpusSegments, Vocabulary, assemble
+
+
+@dataclass(frozen=True)
+class ChannelSettings:
+    """The channel's parameters (config keys ``segmentation.channel_*``)."""
+
+    eps: float = 0.0            # weight of reading a segment as a one-unit variant (0: off)
+    variants: int = 4           # intended words per segment, at most
+    min_utterances: int = 3     # lattices an intended word must occur in as a segment
+    min_units: int = 2          # shortest segment (in units) that may stand for another word
+
+    def __post_init__(self) -> None:
+        checks = {"channel_eps": 0.0 <= self.eps < 1.0, "channel_variants": self.variants >= 1,
+                  "channel_min_utterances": self.min_utterances >= 1, "channel_min_units": self.min_units >= 1}
+        for name, ok in checks.items():
+            if not ok:
+                value = {"channel_eps": self.eps, "channel_variants": self.variants,
+                         "channel_min_utterances": self.min_utterances, "channel_min_units": self.min_units}[name]
+                raise ValueError(f"segmentation.{name}: invalid value {value!r}")
+
+    @property
+    def active(self) -> bool:
+        return self.eps > 0.0
+
+
+def close_units(unit_phonemes) -> np.ndarray:
+    """bool [U, U]: units whose phoneme strings are one edit (Levenshtein) apart."""
+    ph = [tuple(p) for p in unit_phonemes]
+    n = len(ph)
+    out = np.zeros((n, n), bool)
+    for i in range(n):
+        for j in range(i + 1, n):
+            out[i, j] = out[j, i] = Levenshtein.distance(ph[i], ph[j]) == 1
+    return out
+
+
+def utterance_counts(corpus: CorpusSegments, n_words: int) -> np.ndarray:
+    """int [n_words]: in how many lattices each word occurs as a segment."""
+    utt = np.repeat(np.arange(corpus.n_utterances), np.diff(corpus.seg_off))
+    pairs = np.unique(np.stack([corpus.seg_word, utt]), axis=1)
+    return np.bincount(pairs[0], minlength=n_words)
+
+
+def variant_table(corpus: CorpusSegments, vocab: Vocabulary, close: np.ndarray,
+                  settings: ChannelSettings) -> tuple[np.ndarray, np.ndarray]:
+    """(off [len(vocab) + 1], flat): the intended words of spelling s are flat[off[s]:off[s + 1]]."""
+    counts = utterance_counts(corpus, len(vocab))
+    # words that may be intended, bucketed by (length, position, the word with that unit masked)
+    buckets: dict[tuple, list[int]] = defaultdict(list)
+    for w in np.flatnonzero(counts >= settings.min_utterances):
+        u = vocab.words[w]
+        if len(u) >= settings.min_units:
+            for i in range(len(u)):
+                buckets[(len(u), i, u[:i] + u[i + 1:])].append(int(w))
+    n_var = np.zeros(len(vocab), np.int64)
+    table: dict[int, list[int]] = {}
+    for s in np.unique(corpus.seg_word):
+        u = vocab.words[s]
+        if len(u) < settings.min_units:
+            continue
+        cand = {w for i in range(len(u)) for w in buckets.get((len(u), i, u[:i] + u[i + 1:]), ())
+                if counts[w] > counts[s] and close[u[i], vocab.words[w][i]]}
+        if cand:
+            # the most widespread intended words first; ties by id, so the table is deterministic
+            best = sorted(cand, key=lambda w: (-counts[w], w))[:settings.variants]
+            table[int(s)] = best
+            n_var[s] = len(best)
+    off = np.concatenate([[0], np.cumsum(n_var)])
+    flat = np.zeros(int(off[-1]), np.int64)
+    for s, ws in table.items():
+        flat[off[s]:off[s + 1]] = ws
+    return off, flat
+
+
+def add_channel(corpus: CorpusSegments, vocab: Vocabulary, close: np.ndarray,
+                settings: ChannelSettings) -> CorpusSegments:
+    """The segment table with one extra segment per (segment, intended variant) pair."""
+    if not settings.active:
+        return corpus
+    off, flat = variant_table(corpus, vocab, close, settings)
+    reps = off[corpus.seg_word + 1] - off[corpus.seg_word]
+    src = np.repeat(np.arange(len(corpus.seg_word)), reps)             # the segment each copy reads
+    rank = np.arange(len(src)) - np.repeat(np.cumsum(reps) - reps, reps)
+    extra_word = flat[off[corpus.seg_word[src]] + rank]
+    utt = np.repeat(np.arange(corpus.n_utterances), np.diff(corpus.seg_off))
+    start = np.concatenate([corpus.seg_start, corpus.seg_start[src]])
+    end = np.concatenate([corpus.seg_end, corpus.seg_end[src]])
+    word = np.concatenate([corpus.seg_word, extra_word])
+    ac = np.concatenate([corpus.seg_ac, corpus.seg_ac[src] + np.log(settings.eps)])
+    u_all = np.concatenate([utt, utt[src]])
+    # by utterance, then start node (the layout ffbs.sweep reads); the originals keep their order
+    order = np.lexsort((np.arange(len(word)), start, u_all))
+    per_utt = np.bincount(u_all, minlength=corpus.n_utterances)
+    return assemble(corpus.n_nodes, corpus.longest, corpus.names, per_utt,
+                    start[order], end[order], word[order], ac[order])
+
+
+__all__ = ["ChannelSettings", "close_units", "utterance_counts", "variant_table", "add_channel"]

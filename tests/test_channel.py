@@ -1,0 +1,173 @@
+"""The segmenter's substitution channel (lexicon/channel.py): which variants a spelling may
+stand for, the extra segments' layout and scores, and that the sampler then reads a
+misspelling as the word the corpus says elsewhere."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rescam.config import ConfigError, load_config
+from rescam.lexicon.channel import ChannelSettings, add_channel, close_units, utterance_counts, variant_table
+from rescam.lexicon.phonemes import JULIUS_PHONEMES
+from rescam.lexicon.pipeline import settings_from_config, syllable_units
+from rescam.lexicon.recognition import syllable_lexicon
+from rescam.lexicon.recognizer import SimulatedRecognizer
+from rescam.lexicon.segmenter import Segmenter, SegmenterSettings, channel_closeness
+from rescam.lexicon.segmenter_reference import ReferenceSegmenter
+from rescam.lexicon.segments import Vocabulary, corpus_segments, text_lattice
+
+LEX = syllable_lexicon()
+SYLL = tuple(LEX)
+
+
+def _corpus(utterances, eps=0.05, **kw):
+    vocab = Vocabulary(SYLL)
+    corpus = corpus_segments([text_lattice(u, f"u{n}") for n, u in enumerate(utterances)], vocab, max_units=4)
+    close = close_units(LEX.values())
+    return vocab, corpus, close, ChannelSettings(eps=eps, **kw)
+
+
+def _word(vocab, *sylls):
+    return vocab.lookup(sylls)
+
+
+def test_close_units_are_one_phoneme_apart():
+    close = close_units(LEX.values())
+    i = {u: k for k, u in enumerate(SYLL)}
+    assert close[i["hi"], i["fi"]] and close[i["fi"], i["hi"]]    # h / f
+    assert close[i["ri"], i["di"]]                                 # r / d
+    assert close[i["hi"], i["i"]]                                  # a deleted consonant
+    assert close[i["da"], i["do"]]                                 # a / o
+    assert not close[i["da"], i["ri"]]                             # two phonemes apart
+    assert not close.diagonal().any()
+    assert (close == close.T).all()
+
+
+def test_variant_table_takes_widespread_words_one_unit_away():
+    utts = [("hi", "da", "ri")] * 4 + [("hi", "da", "di")] * 2 + [("ma", "e")] * 3 + [("mo", "e")]
+    vocab, corpus, close, ch = _corpus(utts)
+    off, flat = variant_table(corpus, vocab, close, ch)
+    var = {vocab.spell(s): [vocab.spell(int(w)) for w in flat[off[s]:off[s + 1]]] for s in range(len(vocab))
+           if off[s + 1] > off[s]}
+    assert "hidari" in var["hidadi"]          # said in 4 lattices: may be intended
+    assert "hidadi" not in var.get("hidari", [])   # said in 2 < min_utterances = 3: may not
+    assert var["moe"] == ["mae"]
+    assert "dari" in var["dadi"]              # fragments have variants too
+    # one unit apart but not one phoneme apart ('da' / 'ri'): not a variant
+    assert all(not (len(vocab.words[s]) == 3 and vocab.spell(s) == "hiriri") for s in range(len(vocab)))
+    counts = utterance_counts(corpus, len(vocab))
+    assert counts[_word(vocab, "hi", "da", "ri")] == 4 and counts[_word(vocab, "hi", "da", "di")] == 2
+    # min_units: single syllables never stand for another word
+    assert all(off[s + 1] == off[s] for s in range(len(vocab)) if len(vocab.words[s]) < 2)
+
+
+def test_variant_table_limits_and_orders_variants():
+    # 'ka' + 5 close vowels/consonants: 'kae', 'kai', ... each said in 3+ lattices
+    many = [("ka", v) for v in ("a", "i", "u", "e", "o")]
+    utts = [u for u in many for _ in range(3 + many.index(u))] + [("ka", "ka")]
+    vocab, corpus, close, ch = _corpus(utts, variants=2)
+    off, flat = variant_table(corpus, vocab, close, ch)
+    s = _word(vocab, "ka", "ka")
+    got = [vocab.spell(int(w)) for w in flat[off[s]:off[s + 1]]]
+    # 'kaka' is one phoneme from 'kaa' (k deleted) only; 'kai' etc. are two away
+    assert got == ["kaa"]
+    s = _word(vocab, "ka", "a")
+    got = [vocab.spell(int(w)) for w in flat[off[s]:off[s + 1]]]
+    assert got == ["kao", "kae"]              # the two most widespread, in that order
+
+
+def test_add_channel_layout_and_scores():
+    utts = [("hi", "da", "ri")] * 4 + [("hi", "da", "di"), ("mo", "e", "hi")] + [("ma", "e")] * 3
+    vocab, corpus, close, ch = _corpus(utts, eps=0.05)
+    aug = add_channel(corpus, vocab, close, ch)
+    off, flat = variant_table(corpus, vocab, close, ch)
+    n_extra = int(np.sum(off[corpus.seg_word + 1] - off[corpus.seg_word]))
+    assert n_extra > 0 and len(aug.seg_word) == len(corpus.seg_word) + n_extra
+    for n in range(aug.n_utterances):
+        a, b = aug.seg_off[n], aug.seg_off[n + 1]
+        a0, b0 = corpus.seg_off[n], corpus.seg_off[n + 1]
+        st, en, wd, ac = aug.seg_start[a:b], aug.seg_end[a:b], aug.seg_word[a:b], aug.seg_ac[a:b]
+        assert (np.diff(st) >= 0).all()                         # sorted by start, as ffbs reads them
+        nn = aug.n_nodes[n]
+        ptr = aug.out_ptr[aug.node_off[n] + n: aug.node_off[n + 1] + n + 1]
+        np.testing.assert_array_equal(np.diff(ptr), np.bincount(st, minlength=nn))
+        iptr = aug.in_ptr[aug.node_off[n] + n: aug.node_off[n + 1] + n + 1]
+        ends = en[aug.in_idx[a:b]]
+        assert (np.diff(ends) >= 0).all() and (np.diff(iptr) == np.bincount(en, minlength=nn)).all()
+        # every original segment is kept; every extra one copies a segment's nodes at ac + log eps
+        orig = {(int(s), int(e), int(w)): float(x) for s, e, w, x in zip(corpus.seg_start[a0:b0], corpus.seg_end[a0:b0],
+                                                                       corpus.seg_word[a0:b0], corpus.seg_ac[a0:b0])}
+        new = [(int(s), int(e), int(w), float(x)) for s, e, w, x in zip(st, en, wd, ac)]
+        assert set(orig) <= {t[:3] for t in new}
+        for s, e, w, x in new:
+            if (s, e, w) in orig and orig[(s, e, w)] == x:
+                continue
+            src = [k for k, v in orig.items() if k[0] == s and k[1] == e
+                   and w in flat[off[k[2]]:off[k[2] + 1]]]
+            assert src, (n, s, e, vocab.spell(w))
+            assert x == pytest.approx(orig[src[0]] + np.log(0.05))
+    # 'hidadi' (utterance 4) may now be read as 'hidari' over the same three nodes
+    hidari = _word(vocab, "hi", "da", "ri")
+    a, b = aug.seg_off[4], aug.seg_off[5]
+    assert any(w == hidari and s == 0 and e == 3 for s, e, w in zip(aug.seg_start[a:b], aug.seg_end[a:b],
+                                                                     aug.seg_word[a:b]))
+    assert add_channel(corpus, vocab, close, ChannelSettings(eps=0.0)) is corpus
+
+
+def test_segmenter_reads_a_misspelling_as_the_corpus_word():
+    # 'hidari' in 12 utterances, 'hidadi' (one misrecognised unit) in 3, each in a carrier phrase.
+    # Without the channel no list can hold 'hidari' in a 'hidadi' utterance (it is not spelled
+    # there); with it the sampler may read it so, and the word model (12 tokens of 'hidari'
+    # against a new type) makes that the likelier reading. Fixed seeds; 4 chains x 30 sweeps.
+    carrier = [("ko", "ko", "wa"), ("so", "re", "wa"), ("a", "re", "ga")]
+    utts = [carrier[n % 3] + ("hi", "da", "ri") for n in range(12)]
+    utts += [carrier[n % 3] + ("hi", "da", "di") for n in range(3)]
+    lex = syllable_lexicon()
+
+    def lists(eps):
+        s = SegmenterSettings(sweeps=30, channel=ChannelSettings(eps=eps))
+        seg = Segmenter(tuple(lex), s, n_chains=4, seed=3, unit_phonemes=tuple(lex.values()))
+        seg.set_text(utts)
+        seg.run()
+        return seg.lists().words
+
+    def read(words, utts):     # share of those utterances whose words spell 'hidari' (whole or glued)
+        return np.mean([("hidari" in "".join(lst[n])) for lst in words for n in utts])
+
+    off, on = lists(0.0), lists(0.05)
+    assert read(off, range(12, 15)) == 0.0
+    # observed 1.0 with these seeds; 0.75 would allow one chain in four to read the spelling as it is
+    assert read(on, range(12, 15)) >= 0.75
+    assert read(on, range(12)) == 1.0         # the 'hidari' utterances keep their word
+
+
+def test_reference_follows_numba_chain_with_the_channel():
+    rec = SimulatedRecognizer(per=0.2, density=1.5)
+    utts = [("k", "o", "k", "o", "w", "a", "m", "a", "e"), ("k", "o", "k", "o", "w", "a", "m", "o", "e")] * 3
+    lats = [rec.lattice(u, seed=n, name=f"u{n}") for n, u in enumerate(utts)]
+    s = SegmenterSettings(max_units=6, resample_hyper=False, type_moves=0,
+                          channel=ChannelSettings(eps=0.05, min_utterances=2))
+    a = Segmenter(JULIUS_PHONEMES, s, n_chains=2, seed=5)
+    b = ReferenceSegmenter(JULIUS_PHONEMES, s, seed=5)
+    a.set_corpus(lats)
+    b.set_corpus(lats)
+    assert len(a.corpus.seg_word) > len(corpus_segments([lat.remove_epsilons() for lat in lats], Vocabulary(JULIUS_PHONEMES),
+                                                         max_units=6).seg_word)
+    np.testing.assert_allclose(a.run(3)[0], b.run(3)[0], rtol=1e-12)
+    assert a.lists().words[0] == b.lists().words[0]
+
+
+def test_channel_settings_errors_name_the_field():
+    with pytest.raises(ValueError, match="segmentation.channel_eps"):
+        ChannelSettings(eps=1.0)
+    with pytest.raises(ValueError, match="segmentation.channel_variants"):
+        ChannelSettings(eps=0.1, variants=0)
+    with pytest.raises(ConfigError, match="channel_eps"):
+        load_config(None, {"segmentation.channel_eps": -0.1})
+    with pytest.raises(ValueError, match="unit_phonemes"):
+        channel_closeness(("a", "b"), [("a",)])
+    cfg = load_config(None, {"segmentation.channel_eps": 0.02, "segmentation.channel_variants": 2})
+    ch = settings_from_config(cfg).channel
+    assert ch == ChannelSettings(eps=0.02, variants=2, min_utterances=3, min_units=2)
+    assert syllable_units() == SYLL
