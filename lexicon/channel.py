@@ -58,12 +58,11 @@ class ChannelSettings:
     min_units: int = 2          # shortest segment (in units) that may stand for another word
 
     def __post_init__(self) -> None:
-        checks = {"channel_eps": 0.0 <= self.eps < 1.0, "channel_variants": self.variants >= 1,
-                  "channel_min_utterances": self.min_utterances >= 1, "channel_min_units": self.min_units >= 1}
-        for name, ok in checks.items():
+        checks = {"channel_eps": (self.eps, 0.0 <= self.eps < 1.0), "channel_variants": (self.variants, self.variants >= 1),
+                  "channel_min_utterances": (self.min_utterances, self.min_utterances >= 1),
+                  "channel_min_units": (self.min_units, self.min_units >= 1)}
+        for name, (value, ok) in checks.items():
             if not ok:
-                value = {"channel_eps": self.eps, "channel_variants": self.variants,
-                         "channel_min_utterances": self.min_utterances, "channel_min_units": self.min_units}[name]
                 raise ValueError(f"segmentation.{name}: invalid value {value!r}")
 
     @property

@@ -171,3 +171,12 @@ def test_channel_settings_errors_name_the_field():
     ch = settings_from_config(cfg).channel
     assert ch == ChannelSettings(eps=0.02, variants=2, min_utterances=3, min_units=2)
     assert syllable_units() == SYLL
+
+
+def test_module_example_runs():
+    import doctest
+
+    import rescam.lexicon.channel as channel
+
+    result = doctest.testmod(channel)
+    assert result.attempted >= 2 and result.failed == 0
