@@ -45,7 +45,7 @@ def test_close_units_are_one_phoneme_apart():
 
 
 def test_variant_table_takes_widespread_words_one_unit_away():
-    utts = [("hi", "da", "ri")] * 4 + [("hi", "da", "di")] * 2 + [("ma", "e")] * 3 + [("mo", "e")]
+    utts = [("hi", "da", "ri")] * 4 + [("hi", "da", "di")] * 2 + [("ma", "e")] * 3 + [("mo", "e"), ("hi", "ri", "ri")]
     vocab, corpus, close, ch = _corpus(utts)
     off, flat = variant_table(corpus, vocab, close, ch)
     var = {vocab.spell(s): [vocab.spell(int(w)) for w in flat[off[s]:off[s + 1]]] for s in range(len(vocab))
@@ -54,8 +54,9 @@ def test_variant_table_takes_widespread_words_one_unit_away():
     assert "hidadi" not in var.get("hidari", [])   # said in 2 < min_utterances = 3: may not
     assert var["moe"] == ["mae"]
     assert "dari" in var["dadi"]              # fragments have variants too
-    # one unit apart but not one phoneme apart ('da' / 'ri'): not a variant
-    assert all(not (len(vocab.words[s]) == 3 and vocab.spell(s) == "hiriri") for s in range(len(vocab)))
+    # one unit apart but not one phoneme apart ('ri' / 'da'): not a variant
+    assert "hidari" not in var.get("hiriri", [])
+    assert "hidari" in var["hidadi"] and "hiriri" in {vocab.spell(s) for s in range(len(vocab))}
     counts = utterance_counts(corpus, len(vocab))
     assert counts[_word(vocab, "hi", "da", "ri")] == 4 and counts[_word(vocab, "hi", "da", "di")] == 2
     # min_units: single syllables never stand for another word
