@@ -81,10 +81,24 @@ def close_units(unit_phonemes) -> np.ndarray:
     return out
 
 
+def channel_closeness(units, unit_phonemes=None) -> np.ndarray:
+    """The channel's unit pairs (:func:`close_units`): by the units' phoneme strings when given
+    (syllables), else every two distinct units (phoneme units are one phoneme apart)."""
+    if unit_phonemes is None:
+        return ~np.eye(len(units), dtype=bool)
+    if len(unit_phonemes) != len(units):
+        raise ValueError(f"unit_phonemes: {len(unit_phonemes)} phoneme strings for {len(units)} units")
+    return close_units(unit_phonemes)
+
+
+def _segment_utterance(corpus: CorpusSegments) -> np.ndarray:
+    """int [S]: the utterance of every segment."""
+    return np.repeat(np.arange(corpus.n_utterances), np.diff(corpus.seg_off))
+
+
 def utterance_counts(corpus: CorpusSegments, n_words: int) -> np.ndarray:
     """int [n_words]: in how many lattices each word occurs as a segment."""
-    utt = np.repeat(np.arange(corpus.n_utterances), np.diff(corpus.seg_off))
-    pairs = np.unique(np.stack([corpus.seg_word, utt]), axis=1)
+    pairs = np.unique(np.stack([corpus.seg_word, _segment_utterance(corpus)]), axis=1)
     return np.bincount(pairs[0], minlength=n_words)
 
 
@@ -129,7 +143,7 @@ def add_channel(corpus: CorpusSegments, vocab: Vocabulary, close: np.ndarray,
     src = np.repeat(np.arange(len(corpus.seg_word)), reps)             # the segment each copy reads
     rank = np.arange(len(src)) - np.repeat(np.cumsum(reps) - reps, reps)
     extra_word = flat[off[corpus.seg_word[src]] + rank]
-    utt = np.repeat(np.arange(corpus.n_utterances), np.diff(corpus.seg_off))
+    utt = _segment_utterance(corpus)
     start = np.concatenate([corpus.seg_start, corpus.seg_start[src]])
     end = np.concatenate([corpus.seg_end, corpus.seg_end[src]])
     word = np.concatenate([corpus.seg_word, extra_word])
@@ -142,4 +156,4 @@ def add_channel(corpus: CorpusSegments, vocab: Vocabulary, close: np.ndarray,
                     start[order], end[order], word[order], ac[order])
 
 
-__all__ = ["ChannelSettings", "close_units", "utterance_counts", "variant_table", "add_channel"]
+__all__ = ["ChannelSettings", "channel_closeness", "close_units", "utterance_counts", "variant_table", "add_channel"]

@@ -14,13 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
+from rescam.lexicon.channel import ChannelSettings
 from rescam.lexicon.lattice import Lattice, LatticeError
 from rescam.lexicon.ngram import UniformLM
 from rescam.lexicon.phonemes import PhonemeSet, load_phoneme_set, romaji_to_phonemes, syllabify
 from rescam.lexicon.recognition import (Lexicon, build_lexicon, recognition_kwargs, recognize_corpus,
                                         syllable_label, syllable_lexicon, word_to_syllable_lattice)
 from rescam.lexicon.recognizer import SimulatedRecognizer
-from rescam.lexicon.channel import ChannelSettings
 from rescam.lexicon.segmenter import Segmenter, SegmenterSettings, WordLists
 
 SLF_SUFFIXES = (".slf", ".lat", ".htk")

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from rescam.lexicon import ffbs, pitman_yor
-from rescam.lexicon.channel import ChannelSettings, add_channel, close_units
+from rescam.lexicon.channel import ChannelSettings, add_channel, channel_closeness
 from rescam.lexicon.lattice import Lattice
 from rescam.lexicon.segments import CorpusSegments, Vocabulary, corpus_segments, text_lattice
 from rescam.lexicon.type_moves import type_move_sweep
@@ -71,16 +71,6 @@ class SegmenterSettings:
         for name, ok in checks.items():
             if not ok:
                 raise ValueError(f"segmentation.{name}: invalid value {getattr(self, name)!r}")
-
-
-def channel_closeness(units, unit_phonemes=None) -> np.ndarray:
-    """The channel's unit pairs (``channel.close_units``): by the units' phoneme strings when
-    given (syllables), else every two distinct units (phoneme units are one phoneme apart)."""
-    if unit_phonemes is None:
-        return ~np.eye(len(units), dtype=bool)
-    if len(unit_phonemes) != len(units):
-        raise ValueError(f"unit_phonemes: {len(unit_phonemes)} phoneme strings for {len(units)} units")
-    return close_units(unit_phonemes)
 
 
 @dataclass
@@ -134,7 +124,11 @@ class _Chain:
 
 
 class Segmenter:
-    """K chains of the lattice word segmenter over a fixed unit inventory."""
+    """K chains of the lattice word segmenter over a fixed unit inventory.
+
+    ``unit_phonemes`` (one phoneme tuple per unit) is read only by the optional substitution
+    channel (``settings.channel``, ``channel.py``): it compares units by their phonemes.
+    """
 
     def __init__(self, units, settings: SegmenterSettings | None = None, *, n_chains: int = 10,
                  seed: int = 0, separator: str = "", unit_phonemes=None):

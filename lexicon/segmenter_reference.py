@@ -34,8 +34,8 @@ import math
 import numpy as np
 
 from rescam.lexicon.pitman_yor import BOS, EMPTY, EOS, HPYState
-from rescam.lexicon.channel import add_channel
-from rescam.lexicon.segmenter import SegmenterSettings, WordLists, channel_closeness
+from rescam.lexicon.channel import add_channel, channel_closeness
+from rescam.lexicon.segmenter import SegmenterSettings, WordLists
 from rescam.lexicon.segments import CorpusSegments, Vocabulary, corpus_segments, text_lattice
 
 __all__ = ["ReferenceHPY", "ReferenceSegmenter", "reference_forward", "reference_backward_sample",

@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 
 from rescam.config import ConfigError, load_config
-from rescam.lexicon.channel import ChannelSettings, add_channel, close_units, utterance_counts, variant_table
+from rescam.lexicon.channel import (ChannelSettings, add_channel, channel_closeness, close_units, utterance_counts,
+                                   variant_table)
 from rescam.lexicon.phonemes import JULIUS_PHONEMES
 from rescam.lexicon.pipeline import settings_from_config, syllable_units
 from rescam.lexicon.recognition import syllable_lexicon
 from rescam.lexicon.recognizer import SimulatedRecognizer
-from rescam.lexicon.segmenter import Segmenter, SegmenterSettings, channel_closeness
+from rescam.lexicon.segmenter import Segmenter, SegmenterSettings
 from rescam.lexicon.segmenter_reference import ReferenceSegmenter
 from rescam.lexicon.segments import Vocabulary, corpus_segments, text_lattice
 
