@@ -34,9 +34,10 @@ import numpy as np
 
 from rescam.config import RescamConfig
 from rescam.lexicon.ngram import lm_from_config
-from rescam.lexicon.pipeline import make_segmenter, phoneme_lattices, syllable_units
+from rescam.lexicon.channel import pronunciation_variants
+from rescam.lexicon.pipeline import make_segmenter, phoneme_lattices, settings_from_config, syllable_units
 from rescam.lexicon.recognition import (Lexicon, build_lexicon, recognition_kwargs, recognize_corpus,
-                                        word_to_syllable_lattice)
+                                        syllable_lexicon, word_to_syllable_lattice)
 from rescam.scenes.schema import SceneSet
 
 from .estimate import point_estimate
@@ -144,12 +145,14 @@ class _Timer:
 
 
 # --------------------------------------------------------------------------------- (i)
-def recognize_lattices(phon, cfg: RescamConfig, lm, words):
+def recognize_lattices(phon, cfg: RescamConfig, lm, words, variants=None):
     """Speech recognition with LM ``lm`` over a lexicon of every syllable plus ``words``; the word
     lattices keep the paths within ``iterative.lattice_beam`` of the best, as a recognizer's beam
     search would (the LM composition otherwise multiplies the paths by the LM states: at J=3 about
-    3x the segments of the uniform-LM lattices, and 3x the segmentation time)."""
-    lexicon = Lexicon(build_lexicon(words))
+    3x the segments of the uniform-LM lattices, and 3x the segmentation time).  ``variants``: extra
+    pronunciations (word -> phoneme strings) at the channel's weight ``segmentation.channel_eps``."""
+    score = math.log(cfg.segmentation.channel_eps) if variants else 0.0
+    lexicon = Lexicon(build_lexicon(words), variants=variants, variant_score=score)
     lm = lm or _uniform_lm()
     recs = recognize_corpus(phon, lexicon, lm, **recognition_kwargs(cfg.recognition))
     beam = cfg.iterative.lattice_beam
@@ -166,9 +169,16 @@ def _uniform_lm():
     return UniformLM(syllable_units())     # Sec. 3.3.1: the initial LM has only the syllables
 
 
-def recognize_words(phon, cfg: RescamConfig, lm, words) -> list[list[str]]:
-    """Step (i) of the final iteration (Fig. 4C): the 1-best word sequence of each utterance."""
-    _, recs = recognize_lattices(phon, cfg, lm, words)
+def recognize_words(phon, cfg: RescamConfig, lm, words, sentences=()) -> list[list[str]]:
+    """Step (i) of the final iteration (Fig. 4C): the 1-best word sequence of each utterance.
+
+    With ``iterative.final_channel``, the words of the selected list ``sentences`` get the
+    channel's pronunciation variants (``rescam.lexicon.channel.pronunciation_variants``)."""
+    variants = None
+    if cfg.iterative.final_channel:
+        variants = pronunciation_variants(sentences, syllable_lexicon().values(),
+                                          settings_from_config(cfg).channel)
+    _, recs = recognize_lattices(phon, cfg, lm, words, variants)
     out = [list(r.best) for r in recs]
     for r, utt in zip(recs, out):
         if not utt:
@@ -354,7 +364,7 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
         bar.close()
     # final iteration (Fig. 4C): word sequences by recognition only, then concept learning
     with timer("recognition"):
-        final_words = recognize_words(phon, cfg, lm, lexicon_words)
+        final_words = recognize_words(phon, cfg, lm, lexicon_words, history[-1].sentences if history else ())
     with timer("concept_learning"):
         ids, mask, vocabs = padded_arrays([final_words], cfg)
         final_arrays = dataclasses.replace(arrays, words=ids[0], word_mask=mask[0], vocab=vocabs[0])

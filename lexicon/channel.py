@@ -29,6 +29,13 @@ The weights are not normalised over surfaces (like the lattices' acoustic scores
 ratios along competing paths matter); ``eps`` is the price of one substituted unit relative
 to reading the spelling as it is.  ``eps = 0`` (the default) adds nothing.
 
+The same channel can serve recognition (:func:`pronunciation_variants`): Algorithm 1's final
+step (Fig. 4C) recognises with the lexicon alone, and a lattice that spells 'hideri' then has no
+word for it but the syllables 'hi de ri'.  With ``iterative.final_channel`` every lexicon word
+that the selected list says in at least ``min_utterances`` sentences gets, as extra
+pronunciations at weight ``eps``, the spellings one close unit away that the list says in fewer
+sentences, at most ``variants`` words per spelling, the most widespread first.
+
 Example::
 
     >>> import numpy as np
@@ -45,6 +52,7 @@ from dataclasses import dataclass
 import numpy as np
 from rapidfuzz.distance import Levenshtein
 
+from rescam.lexicon.phonemes import romaji_to_phonemes, syllabify
 from rescam.lexicon.segments import CorpusSegments, Vocabulary, assemble
 
 
@@ -156,4 +164,42 @@ def add_channel(corpus: CorpusSegments, vocab: Vocabulary, close: np.ndarray,
                     start[order], end[order], word[order], ac[order])
 
 
-__all__ = ["ChannelSettings", "channel_closeness", "close_units", "utterance_counts", "variant_table", "add_channel"]
+def pronunciation_variants(sentences, unit_phonemes, settings: ChannelSettings) -> dict[str, list[tuple[str, ...]]]:
+    """Recognition's side of the channel: word -> the phoneme strings that may also stand for it.
+
+    ``sentences``: the word sequences the lexicon was learned from (Algorithm 1's selected list);
+    ``unit_phonemes``: the unit inventory (the syllables) as phoneme tuples.  A word w with at
+    least ``min_units`` units, said in at least ``min_utterances`` sentences, may be read from
+    each spelling s that replaces one of its units by a close one (:func:`close_units`), if the
+    sentences say s in fewer sentences than w; each s keeps its ``variants`` most widespread
+    words.  The same rules as :func:`variant_table`, with the selected list in place of the
+    lattices.  Words whose syllables are not in the inventory get none."""
+    if not settings.active:
+        return {}
+    inventory = [tuple(p) for p in unit_phonemes]
+    index = {p: i for i, p in enumerate(inventory)}
+    near = [np.flatnonzero(row) for row in close_units(inventory)]
+    counts: dict[str, int] = defaultdict(int)
+    for sent in sentences:
+        for w in set(sent):
+            counts[w] += 1
+    cand: dict[tuple[str, ...], list[str]] = defaultdict(list)
+    for w in sorted(counts):
+        units = syllabify(romaji_to_phonemes(w))
+        if counts[w] < settings.min_utterances or len(units) < settings.min_units \
+                or any(u not in index for u in units):
+            continue
+        for i, u in enumerate(units):
+            for j in near[index[u]]:
+                spelling = sum(units[:i], ()) + inventory[j] + sum(units[i + 1:], ())
+                if counts.get("".join(spelling), 0) < counts[w]:
+                    cand[spelling].append(w)
+    out: dict[str, list[tuple[str, ...]]] = defaultdict(list)
+    for spelling, words in sorted(cand.items()):
+        for w in sorted(words, key=lambda w: (-counts[w], w))[:settings.variants]:
+            out[w].append(spelling)
+    return dict(out)
+
+
+__all__ = ["ChannelSettings", "channel_closeness", "close_units", "utterance_counts", "variant_table", "add_channel",
+           "pronunciation_variants"]

@@ -66,27 +66,43 @@ def build_lexicon(words=()) -> dict[str, tuple[str, ...]]:
 
 
 class Lexicon:
-    """A validated lexicon (word -> phonemes) as a trie; build once, recognise many lattices."""
+    """A validated lexicon (word -> phonemes) as a trie; build once, recognise many lattices.
 
-    def __init__(self, lexicon: Mapping[str, tuple[str, ...] | str]):
+    ``variants`` (word -> phoneme strings) gives words extra pronunciations, each read at log
+    weight ``variant_score`` on top of the lattice's acoustic score (the channel of
+    ``rescam.lexicon.channel.pronunciation_variants``); ``words`` keeps the canonical ones."""
+
+    def __init__(self, lexicon: Mapping[str, tuple[str, ...] | str], variants: Mapping | None = None,
+                 variant_score: float = 0.0):
         if not lexicon:
             raise ValueError("lexicon is empty; recognition needs at least one word")
+        if not math.isfinite(variant_score):
+            raise ValueError(f"variant_score: must be finite, got {variant_score!r}")
         self.words: dict[str, tuple[str, ...]] = {}
         self.children: list[dict[str, int]] = [{}]
-        self.ends: list[list[str]] = [[]]
+        self.ends: list[list[tuple[str, float]]] = [[]]
         for w, phones in lexicon.items():
-            phones = romaji_to_phonemes(phones) if isinstance(phones, str) else tuple(phones)
-            if not phones:
-                raise ValueError(f"lexicon[{w!r}]: a word needs at least one phoneme")
-            bad = [p for p in phones if p not in _PHONEMES]
-            if bad:
-                raise ValueError(f"lexicon[{w!r}]: unknown phoneme {bad[0]!r}")
-            if w in (EOS, EPS):
-                raise ValueError(f"lexicon: {w!r} is reserved")
-            self.words[w] = phones
-            self._insert(w, phones)
+            self.words[w] = self._checked(w, phones)
+            self._insert(w, self.words[w], 0.0)
+        for w, spellings in (variants or {}).items():
+            if w not in self.words:
+                raise ValueError(f"variants[{w!r}]: not a word of the lexicon")
+            for phones in spellings:
+                self._insert(w, self._checked(w, phones), float(variant_score))
 
-    def _insert(self, word: str, phones: tuple[str, ...]) -> None:
+    @staticmethod
+    def _checked(w: str, phones) -> tuple[str, ...]:
+        phones = romaji_to_phonemes(phones) if isinstance(phones, str) else tuple(phones)
+        if not phones:
+            raise ValueError(f"lexicon[{w!r}]: a word needs at least one phoneme")
+        bad = [p for p in phones if p not in _PHONEMES]
+        if bad:
+            raise ValueError(f"lexicon[{w!r}]: unknown phoneme {bad[0]!r}")
+        if w in (EOS, EPS):
+            raise ValueError(f"lexicon: {w!r} is reserved")
+        return phones
+
+    def _insert(self, word: str, phones: tuple[str, ...], score: float) -> None:
         t = 0
         for p in phones:
             nxt = self.children[t].get(p)
@@ -95,13 +111,14 @@ class Lexicon:
                 self.children[t][p] = nxt
                 self.children.append({}); self.ends.append([])
             t = nxt
-        self.ends[t].append(word)
+        self.ends[t].append((word, score))
 
     def match(self, lat: Lattice) -> list[list[tuple[int, str, float]]]:
         """Word arcs by source node: ``by_src[u] = [(v, word, log-sum acoustic), ...]``.
 
         ``lat`` must be epsilon-free.  Paths reaching the same (node, trie node) merge by
-        log-add, so the walk is linear in the number of such pairs, not in the number of paths.
+        log-add, so the walk is linear in the number of such pairs, not in the number of paths;
+        a word that reaches the same node by several pronunciations gets one arc, their log-sum.
         """
         out = [[] for _ in range(lat.n_nodes)]
         for a in range(lat.n_arcs):
@@ -109,6 +126,7 @@ class Lexicon:
         by_src: list[list[tuple[int, str, float]]] = [[] for _ in range(lat.n_nodes)]
         children, ends = self.children, self.ends
         for u in range(lat.n_nodes):
+            arcs: dict[tuple[int, str], float] = {}
             frontier = {(u, 0): 0.0}
             while frontier:
                 nxt: dict[tuple[int, int], float] = {}
@@ -122,9 +140,11 @@ class Lexicon:
                         old = nxt.get(key)
                         nxt[key] = val if old is None else float(np.logaddexp(old, val))
                 for (w, c), s in nxt.items():
-                    for word in ends[c]:
-                        by_src[u].append((w, word, s))
+                    for word, score in ends[c]:
+                        old = arcs.get((w, word))
+                        arcs[(w, word)] = s + score if old is None else float(np.logaddexp(old, s + score))
                 frontier = nxt
+            by_src[u] = [(w, word, s) for (w, word), s in arcs.items()]
         return by_src
 
 

@@ -293,6 +293,10 @@ class IterativeSettings(_Strict):
     # step (iii)'s score of a list: "eq16" (the paper), or "types" / "plugin", two other readings
     # of the mutual information (inference/mutual_information.py; ReSCAM only)
     selection: Literal["eq16", "types", "plugin"] = "eq16"
+    # the final recognition (Fig. 4C) with the segmenter's channel (segmentation.channel_*): a lattice
+    # spelling one close unit from a widespread word of the selected list may be read as that word
+    # (rescam.lexicon.channel.pronunciation_variants; not in the paper, off by default)
+    final_channel: bool = False
 
 
 class RescamConfig(_Strict):
@@ -304,6 +308,12 @@ class RescamConfig(_Strict):
     recognition: RecognitionSettings = RecognitionSettings()
     segmentation: SegmentationSettings = SegmentationSettings()
     iterative: IterativeSettings = IterativeSettings()
+
+    @model_validator(mode="after")
+    def _final_channel_weight(self) -> "RescamConfig":
+        if self.iterative.final_channel and self.segmentation.channel_eps == 0:
+            raise ValueError("iterative.final_channel needs the channel's weight, segmentation.channel_eps > 0")
+        return self
 
 
 def _format_error(err: ValidationError, source: str) -> str:

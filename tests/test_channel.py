@@ -8,11 +8,13 @@ import numpy as np
 import pytest
 
 from rescam.config import ConfigError, load_config
-from rescam.lexicon.channel import (ChannelSettings, add_channel, channel_closeness, close_units, utterance_counts,
-                                   variant_table)
-from rescam.lexicon.phonemes import JULIUS_PHONEMES
+from rescam.lexicon.channel import (ChannelSettings, add_channel, channel_closeness, close_units,
+                                   pronunciation_variants, utterance_counts, variant_table)
+from rescam.lexicon.lattice import Lattice
+from rescam.lexicon.ngram import KneserNeyLM
+from rescam.lexicon.phonemes import JULIUS_PHONEMES, romaji_to_phonemes
 from rescam.lexicon.pipeline import settings_from_config, syllable_units
-from rescam.lexicon.recognition import syllable_lexicon
+from rescam.lexicon.recognition import Lexicon, build_lexicon, recognize, syllable_lexicon
 from rescam.lexicon.recognizer import SimulatedRecognizer
 from rescam.lexicon.segmenter import Segmenter, SegmenterSettings
 from rescam.lexicon.segmenter_reference import ReferenceSegmenter
@@ -173,6 +175,62 @@ def test_channel_settings_errors_name_the_field():
     ch = settings_from_config(cfg).channel
     assert ch == ChannelSettings(eps=0.02, variants=2, min_utterances=3, min_units=2)
     assert syllable_units() == SYLL
+
+
+def _variants(sentences, **kw):
+    out = pronunciation_variants([u.split() for u in sentences], LEX.values(), ChannelSettings(**kw))
+    return {w: sorted("".join(p) for p in ps) for w, ps in out.items()}
+
+
+def test_pronunciation_variants_follow_the_segmenters_rules():
+    """The final recognition's variants: one close unit away, toward the more widespread word."""
+    said = (["hidari dane"] * 4 + ["hideri dane", "kaki dane"] + ["kaki"] * 4 + ["kake"] * 4 + ["tsukue"] * 2
+            + ["migi", "mini"] * 3)
+    var = _variants(said, eps=0.02)
+    assert {"hideri", "fidari", "hidadi", "hidaru", "hidar"} <= set(var["hidari"])     # said less often
+    assert "hiriri" not in var["hidari"]            # 'ri' / 'da': two phonemes apart
+    assert "kake" in var["kaki"] and "kaki" not in var.get("kake", [])    # toward the commoner only
+    assert "hideri" not in var                           # said once
+    assert "mini" not in var["migi"] and "migi" not in var["mini"]    # said as often as each other
+    assert "tsukue" not in var                           # in 2 sentences < channel_min_utterances
+    assert "kaka" in var["kaki"] and "kaka" in var["kake"]
+    one = _variants(said, eps=0.02, variants=1)
+    assert "kaka" in one["kaki"] and "kaka" not in one.get("kake", [])   # the most widespread keeps it
+    assert _variants(said, eps=0.02, min_units=4) == {}
+    assert _variants(said, eps=0.0) == {}
+
+
+def test_lexicon_reads_a_variant_at_the_channels_weight():
+    lat = Lattice.linear(romaji_to_phonemes("hideri"), ac=-np.linspace(0.1, 0.6, 6), name="u0")
+    plain = Lexicon(build_lexicon(["hidari"]))
+    lex = Lexicon(build_lexicon(["hidari"]), variants={"hidari": ["hideri"]}, variant_score=np.log(0.02))
+    whole = [(v, w, s) for v, w, s in lex.match(lat)[0] if w == "hidari"]
+    assert whole == [(6, "hidari", pytest.approx(float(lat.ac.sum()) + np.log(0.02)))]
+    assert not [w for _, w, _ in plain.match(lat)[0] if w == "hidari"]
+    twice = Lexicon(build_lexicon(["hidari"]), variants={"hidari": ["hideri", "hideri"]}, variant_score=-3.0)
+    arcs = [s for v, w, s in twice.match(lat)[0] if w == "hidari"]       # two pronunciations, one arc
+    assert arcs == [pytest.approx(float(lat.ac.sum()) - 3.0 + np.log(2.0))]
+    lm = KneserNeyLM.fit(["hidari dane"] * 3, vocab=build_lexicon(["hidari", "dane"]))
+    assert recognize(lat, lex, lm).best == ("hidari",)
+    assert "hidari" not in recognize(lat, plain, lm).best
+    with pytest.raises(ValueError, match="variants\\['mae'\\]"):
+        Lexicon(build_lexicon(["hidari"]), variants={"mae": ["mai"]})
+
+
+def test_final_recognition_uses_the_channel_when_asked():
+    """Algorithm 1's final step (Fig. 4C) reads 'hideri' as the selected list's 'hidari'."""
+    from rescam.inference.iterative import recognize_words
+
+    sentences = [["hidari", "dane"]] * 4
+    words = ("hidari", "dane")
+    lm = KneserNeyLM.fit([" ".join(s) for s in sentences], vocab=build_lexicon(words))
+    phon = [Lattice.linear(romaji_to_phonemes("hideridane"), ac=np.full(10, -0.2), name="u0")]
+    on = load_config(None, {"segmentation.channel_eps": 0.02, "iterative.final_channel": True})
+    off = load_config(None, {"segmentation.channel_eps": 0.02})
+    assert recognize_words(phon, on, lm, words, sentences) == [["hidari", "dane"]]
+    assert "hidari" not in recognize_words(phon, off, lm, words, sentences)[0]
+    with pytest.raises(ConfigError, match="segmentation.channel_eps"):
+        load_config(None, {"iterative.final_channel": True})
 
 
 def test_module_example_runs():
