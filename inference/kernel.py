@@ -59,7 +59,7 @@ from rescam.models.rescam import Hyper, rescam_model
 
 from .conditionals import Data, distance_mode, draw_initial_reference, update_discrete, update_parameters
 
-__all__ = ["ReSCAMGibbs", "ReSCAMGibbsState", "data_from_kwargs"]
+__all__ = ["ReSCAMGibbs", "ReSCAMGibbsState", "data_from_kwargs", "initial_partition"]
 
 
 class ReSCAMGibbsState(NamedTuple):
@@ -151,7 +151,7 @@ class ReSCAMGibbs(MCMCKernel):
             "mu": start[0], "lam": start[1], "nu": jnp.zeros(s, f32),
             "kappa": hyper.kappa_prior().sample(k[3], (s,)).astype(f32),
             "phi": jnp.full((s, v), 1.0 / v, f32), "psi": jnp.full(v, 1.0 / v, f32),
-            "C": hyper.partition_prior(n).sample(k[0]).astype(jnp.int32),
+            "C": initial_partition(k[0], n, hyper),
             "pi": draw_initial_reference(k[1], data, hyper.e),
             "z": _uniform_index(u(k[2], (n,)), data.word_mask),
         }
@@ -210,6 +210,18 @@ class ReSCAMGibbs(MCMCKernel):
 
     def get_diagnostics_str(self, state):
         return f"kappa acc. {jnp.mean(state.accept_prob):.2f}"
+
+
+def initial_partition(key, n: int, hyper: Hyper):
+    """C at a chain's start (``inference.init_partition``): a draw of eq. (8)'s CRP, or every scene
+    at a uniform label of the s_max ("spread").  Single-site Gibbs empties a surplus concept one
+    scene at a time, but must grow a new one from a single scene to split a merged one, which at a
+    small alpha^R it rarely does within Table 8's 150 sweeps: a chain started from the prior's one
+    or two concepts can stay with two true concepts in one.  Overdispersed starts are also what
+    R-hat across chains assumes (Gelman & Rubin 1992).  The stationary distribution is the same."""
+    if hyper.cfg.inference.init_partition == "spread":
+        return jax.random.randint(key, (n,), 0, hyper.s_max, dtype=jnp.int32)
+    return hyper.partition_prior(n).sample(key).astype(jnp.int32)
 
 
 @functools.lru_cache(maxsize=None)

@@ -182,6 +182,9 @@ class InferenceSettings(_Strict):
     kappa_target_accept: Annotated[float, Field(gt=0, lt=1)] = 0.44
     kappa_init_step: PosFloat = 0.3
     warmup_fixed_distance_sweeps: Annotated[int, Field(ge=0)] = 10  # see ReSCAMGibbs._hold_distance
+    # a chain's first partition C: a draw of eq. (8)'s CRP ("prior"), or every scene at a uniform one
+    # of the model.s_max labels ("spread", overdispersed; inference/kernel.py::initial_partition)
+    init_partition: Literal["prior", "spread"] = "prior"
     seed: Annotated[int, Field(ge=0)] = 0
 
 

@@ -181,3 +181,22 @@ def test_kernel_docstring_example_runs():
 
     result = doctest.testmod(kernel_module, optionflags=doctest.ELLIPSIS)
     assert result.attempted >= 6 and result.failed == 0
+
+
+def test_initial_partition_prior_or_spread():
+    """inference.init_partition: "prior" is eq. (8)'s CRP draw (the draws every stored run used);
+    "spread" puts every scene at a uniform one of the s_max labels (overdispersed starts)."""
+    from rescam.config import ConfigError
+    from rescam.inference.kernel import initial_partition
+
+    key = jax.random.PRNGKey(3)
+    prior = Hyper(load_config(None, {"priors.partition.family": "crp", "priors.partition.alpha": 0.1}), V)
+    spread = Hyper(load_config(None, {"priors.partition.family": "crp", "priors.partition.alpha": 0.1,
+                                      "inference.init_partition": "spread"}), V)
+    c_prior = np.asarray(initial_partition(key, 76, prior))
+    assert np.array_equal(c_prior, np.asarray(prior.partition_prior(76).sample(key)))
+    assert len(np.unique(c_prior)) <= 3            # CRP(0.1) over 76 scenes: one or two tables mostly
+    c_spread = np.asarray(initial_partition(key, 76, spread))
+    assert c_spread.dtype == np.int32 and set(np.unique(c_spread)) == set(range(spread.s_max))
+    with pytest.raises(ConfigError, match="inference.init_partition"):
+        load_config(None, {"inference.init_partition": "kmeans"})
