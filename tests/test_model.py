@@ -200,3 +200,25 @@ def test_initial_partition_prior_or_spread():
     assert c_spread.dtype == np.int32 and set(np.unique(c_spread)) == set(range(spread.s_max))
     with pytest.raises(ConfigError, match="inference.init_partition"):
         load_config(None, {"inference.init_partition": "kmeans"})
+
+
+@pytest.mark.slow
+def test_spread_starts_keep_chains_out_of_a_merged_mode():
+    """The reason for "spread" (inference/kernel.py::initial_partition), on one fixed case: clean words
+    (the transcripts of Experiment I, J = 3, data seed 102), alpha^R = 0.1, Table 8's 50 + 100
+    sweeps, 16 chains, kernel seed 3.  From CRP-prior starts 2 of the 16 chains end with two true
+    concepts in one (a negative control: the failure is real here); from spread starts none does.
+    Seeds are fixed and the run is deterministic on CPU; about 2-3 min (two compiles)."""
+    from rescam.inference.fit import draws, fit
+    from rescam.scenes import simulate_experiment1
+
+    a = simulate_experiment1(3, seed=102).to_arrays()
+    ends = {}
+    for init in ("prior", "spread"):
+        cfg = load_config(None, {"priors.partition.family": "crp", "priors.partition.alpha": 0.1,
+                                 "inference.num_chains": 16, "inference.init_partition": init})
+        s, _ = draws(fit(a, cfg, seed=3, driver="scan"))
+        C = s["C"].reshape(16, -1, s["C"].shape[-1])
+        ends[init] = [len(np.unique(C[c, -1])) for c in range(16)]
+    assert sum(k < 4 for k in ends["prior"]) >= 1, ends
+    assert all(k == 4 for k in ends["spread"]), ends
