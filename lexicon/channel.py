@@ -106,39 +106,66 @@ def _segment_utterance(corpus: CorpusSegments) -> np.ndarray:
 
 def utterance_counts(corpus: CorpusSegments, n_words: int) -> np.ndarray:
     """int [n_words]: in how many lattices each word occurs as a segment."""
-    pairs = np.unique(np.stack([corpus.seg_word, _segment_utterance(corpus)]), axis=1)
-    return np.bincount(pairs[0], minlength=n_words)
+    pairs = np.unique(corpus.seg_word.astype(np.int64) * corpus.n_utterances + _segment_utterance(corpus))
+    return np.bincount(pairs // corpus.n_utterances, minlength=n_words)
+
+
+def _padded_units(vocab: Vocabulary, words: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """(units [len(words), width] padded with -1, lengths) of the given word ids."""
+    w_off, w_units = vocab.arrays()
+    lens = w_off[words + 1] - w_off[words]
+    inside = np.arange(width)[None, :] < lens[:, None]
+    out = np.full((len(words), width), -1, np.int64)
+    out[inside] = w_units[(w_off[words][:, None] + np.arange(width)[None, :])[inside]]
+    return out, lens
+
+
+def _one_unit_pairs(segs, us, ls, cands, uc, lc, i: int, close: np.ndarray, counts: np.ndarray):
+    """(s, w) pairs of spellings and intended words that differ at unit i only, in close units, w
+    said in more lattices.  Rows are keyed by their spelling with unit i masked (one int64 each)."""
+    ms, mc = ls > i, lc > i
+    rows = np.concatenate([us[ms], uc[mc]]) + 2          # pad -1 -> 1, units -> >= 2
+    rows[:, i] = 0                                         # the masked unit
+    base = int(rows.max()) + 1
+    if base ** rows.shape[1] >= 2 ** 62:
+        raise ValueError(f"channel: {rows.shape[1]} units of {base} kinds do not fit one int64 key")
+    key = rows @ (base ** np.arange(rows.shape[1], dtype=np.int64))
+    ks, kc = key[:ms.sum()], key[ms.sum():]
+    S, C, s_unit, c_unit = segs[ms], cands[mc], us[ms, i], uc[mc, i]
+    order = np.argsort(kc, kind="stable")
+    lo, hi = np.searchsorted(kc[order], ks, "left"), np.searchsorted(kc[order], ks, "right")
+    reps = hi - lo
+    si = np.repeat(np.arange(len(S)), reps)
+    ci = order[np.repeat(lo, reps) + np.arange(reps.sum()) - np.repeat(np.cumsum(reps) - reps, reps)]
+    keep = (counts[C[ci]] > counts[S[si]]) & close[s_unit[si], c_unit[ci]]
+    return S[si[keep]], C[ci[keep]]
 
 
 def variant_table(corpus: CorpusSegments, vocab: Vocabulary, close: np.ndarray,
                   settings: ChannelSettings) -> tuple[np.ndarray, np.ndarray]:
     """(off [len(vocab) + 1], flat): the intended words of spelling s are flat[off[s]:off[s + 1]]."""
-    counts = utterance_counts(corpus, len(vocab))
-    # words that may be intended, bucketed by (length, position, the word with that unit masked)
-    buckets: dict[tuple, list[int]] = defaultdict(list)
-    for w in np.flatnonzero(counts >= settings.min_utterances):
-        u = vocab.words[w]
-        if len(u) >= settings.min_units:
-            for i in range(len(u)):
-                buckets[(len(u), i, u[:i] + u[i + 1:])].append(int(w))
-    n_var = np.zeros(len(vocab), np.int64)
-    table: dict[int, list[int]] = {}
-    for s in np.unique(corpus.seg_word):
-        u = vocab.words[s]
-        if len(u) < settings.min_units:
-            continue
-        cand = {w for i in range(len(u)) for w in buckets.get((len(u), i, u[:i] + u[i + 1:]), ())
-                if counts[w] > counts[s] and close[u[i], vocab.words[w][i]]}
-        if cand:
-            # the most widespread intended words first; ties by id, so the table is deterministic
-            best = sorted(cand, key=lambda w: (-counts[w], w))[:settings.variants]
-            table[int(s)] = best
-            n_var[s] = len(best)
-    off = np.concatenate([[0], np.cumsum(n_var)])
-    flat = np.zeros(int(off[-1]), np.int64)
-    for s, ws in table.items():
-        flat[off[s]:off[s + 1]] = ws
-    return off, flat
+    n = len(vocab)
+    counts = utterance_counts(corpus, n)
+    lens = np.diff(vocab.arrays()[0][:n + 1])
+    segs = np.unique(corpus.seg_word)
+    segs = segs[lens[segs] >= settings.min_units]
+    cands = np.flatnonzero((counts >= settings.min_utterances) & (lens >= settings.min_units))
+    s_all, w_all = np.zeros(0, np.int64), np.zeros(0, np.int64)
+    if len(segs) and len(cands):
+        width = int(max(lens[segs].max(), lens[cands].max()))
+        us, ls = _padded_units(vocab, segs, width)
+        uc, lc = _padded_units(vocab, cands, width)
+        # two words that differ in exactly one unit agree everywhere else, at that one position
+        pairs = [_one_unit_pairs(segs, us, ls, cands, uc, lc, i, close, counts) for i in range(width)]
+        s_all = np.concatenate([p[0] for p in pairs]).astype(np.int64)
+        w_all = np.concatenate([p[1] for p in pairs]).astype(np.int64)
+    # per spelling, the most widespread intended words first; ties by id, so the table is deterministic
+    order = np.lexsort((w_all, -counts[w_all], s_all))
+    s_all, w_all = s_all[order], w_all[order]
+    keep = np.arange(len(s_all)) - np.searchsorted(s_all, s_all, "left") < settings.variants
+    s_all, w_all = s_all[keep], w_all[keep]
+    off = np.concatenate([[0], np.cumsum(np.bincount(s_all, minlength=n))]).astype(np.int64)
+    return off, w_all
 
 
 def add_channel(corpus: CorpusSegments, vocab: Vocabulary, close: np.ndarray,
