@@ -46,7 +46,7 @@ Example::
 
 from __future__ import annotations
 
-from collections import defaultdict
+from collections import Counter, defaultdict
 from dataclasses import dataclass
 
 import numpy as np
@@ -206,10 +206,7 @@ def pronunciation_variants(sentences, unit_phonemes, settings: ChannelSettings) 
     inventory = [tuple(p) for p in unit_phonemes]
     index = {p: i for i, p in enumerate(inventory)}
     near = [np.flatnonzero(row) for row in close_units(inventory)]
-    counts: dict[str, int] = defaultdict(int)
-    for sent in sentences:
-        for w in set(sent):
-            counts[w] += 1
+    counts = Counter(w for sent in sentences for w in set(sent))     # sentences that say w
     cand: dict[tuple[str, ...], list[str]] = defaultdict(list)
     for w in sorted(counts):
         units = syllabify(romaji_to_phonemes(w))
@@ -219,7 +216,7 @@ def pronunciation_variants(sentences, unit_phonemes, settings: ChannelSettings) 
         for i, u in enumerate(units):
             for j in near[index[u]]:
                 spelling = sum(units[:i], ()) + inventory[j] + sum(units[i + 1:], ())
-                if counts.get("".join(spelling), 0) < counts[w]:
+                if counts["".join(spelling)] < counts[w]:
                     cand[spelling].append(w)
     out: dict[str, list[tuple[str, ...]]] = defaultdict(list)
     for spelling, words in sorted(cand.items()):
