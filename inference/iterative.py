@@ -35,7 +35,7 @@ import numpy as np
 from rescam.config import RescamConfig
 from rescam.lexicon.ngram import lm_from_config
 from rescam.lexicon.channel import pronunciation_variants
-from rescam.lexicon.pipeline import make_segmenter, phoneme_lattices, settings_from_config, syllable_units
+from rescam.lexicon.pipeline import channel_from_config, make_segmenter, phoneme_lattices, syllable_units
 from rescam.lexicon.recognition import (Lexicon, build_lexicon, recognition_kwargs, recognize_corpus,
                                         syllable_lexicon, word_to_syllable_lattice)
 from rescam.scenes.schema import SceneSet
@@ -176,8 +176,7 @@ def recognize_words(phon, cfg: RescamConfig, lm, words, sentences=()) -> list[li
     channel's pronunciation variants (``rescam.lexicon.channel.pronunciation_variants``)."""
     variants = None
     if cfg.iterative.final_channel:
-        variants = pronunciation_variants(sentences, syllable_lexicon().values(),
-                                          settings_from_config(cfg).channel)
+        variants = pronunciation_variants(sentences, syllable_lexicon().values(), channel_from_config(cfg))
     _, recs = recognize_lattices(phon, cfg, lm, words, variants)
     out = [list(r.best) for r in recs]
     for r, utt in zip(recs, out):

@@ -103,8 +103,15 @@ def settings_from_config(cfg) -> SegmenterSettings:
         resample_hyper=s.resample_hyper, resample_length=s.resample_length, discount_prior=(s.discount_a, s.discount_b),
         strength_prior=(s.strength_shape, s.strength_rate), length_mean=s.length_mean,
         length_prior=(s.length_shape, s.length_rate), eos_base=s.eos_base, type_moves=s.type_moves,
-        channel=ChannelSettings(eps=s.channel_eps, variants=s.channel_variants,
-                                min_utterances=s.channel_min_utterances, min_units=s.channel_min_units))
+        channel=channel_from_config(cfg))
+
+
+def channel_from_config(cfg) -> ChannelSettings:
+    """The substitution channel's settings (``segmentation.channel_*``), for the segmenter and
+    for Algorithm 1's final recognition (``iterative.final_channel``)."""
+    s = cfg.segmentation
+    return ChannelSettings(eps=s.channel_eps, variants=s.channel_variants,
+                           min_utterances=s.channel_min_utterances, min_units=s.channel_min_units)
 
 
 def make_segmenter(cfg, *, units: str, lists: int, seed: int) -> Segmenter:
@@ -145,4 +152,4 @@ def segment_scenes(scene_set, cfg, *, lists: int | None = None, seed: int = 0, t
 
 
 __all__ = ["phoneme_lattices", "syllable_lattices", "syllable_units", "text_units", "segment_scenes",
-           "make_segmenter", "settings_from_config", "read_lattice", "LatticeError"]
+           "make_segmenter", "settings_from_config", "channel_from_config", "read_lattice", "LatticeError"]
