@@ -16,7 +16,15 @@ intended word w that differs from s in one unit,
 
 where w must itself occur as a segment in at least ``min_utterances`` lattices (an intended
 word is something the corpus says, not any string) and in more lattices than s does, and at
-most ``variants`` such w per segment are kept, the most widespread first.  The channel points
+most ``variants`` such w per segment are kept, the most widespread first.
+
+With ``deletion_share > 0`` the channel also covers one deleted phoneme that was a unit of its
+own (a vowel or 'N'): s may stand for a w one unit longer, at the same weight eps, when deleting
+one such unit of w gives s ('shiro' for 'ushiro', 'seNpuki' for 'seNpuuki').  The rule for which
+way it points differs here: when the deleted unit is w's first or last, s is a substring of w and
+every lattice that has w has s too, so "w in more lattices" never holds.  The condition is instead
+that w is in at least ``deletion_share`` times as many lattices as s: the fragment is mostly said
+inside the whole word.  The same rule applies to inner deletions, where s is not a substring.  The channel points
 from the rarer spelling to the commoner one only: a symmetric one lets a chain settle in the
 mode where every 'hidari' is read as the rarer 'hidadi' (each token pays eps, but leaving the
 mode one utterance at a time costs a new word type each step; we saw one chain in four stay
@@ -64,14 +72,19 @@ class ChannelSettings:
     variants: int = 4           # intended words per segment, at most
     min_utterances: int = 3     # lattices an intended word must occur in as a segment
     min_units: int = 2          # shortest segment (in units) that may stand for another word
+    deletion_share: float = 0.0  # deletions: w in >= this share of the lattices of s (0: no deletions)
 
     def __post_init__(self) -> None:
         checks = {"channel_eps": (self.eps, 0.0 <= self.eps < 1.0), "channel_variants": (self.variants, self.variants >= 1),
                   "channel_min_utterances": (self.min_utterances, self.min_utterances >= 1),
-                  "channel_min_units": (self.min_units, self.min_units >= 1)}
+                  "channel_min_units": (self.min_units, self.min_units >= 1),
+                  "channel_deletion_share": (self.deletion_share, 0.0 <= self.deletion_share <= 1.0)}
         for name, (value, ok) in checks.items():
             if not ok:
                 raise ValueError(f"segmentation.{name}: invalid value {value!r}")
+        if self.deletion_share > 0 and self.eps == 0:
+            raise ValueError("segmentation.channel_deletion_share: deletions need the channel's weight, "
+                             "segmentation.channel_eps > 0")
 
     @property
     def active(self) -> bool:
@@ -99,6 +112,14 @@ def channel_closeness(units, unit_phonemes=None) -> np.ndarray:
     return close_units(unit_phonemes)
 
 
+def single_phoneme_units(units, unit_phonemes=None) -> np.ndarray:
+    """bool [U]: units that are one phoneme, the units whose deletion is one phoneme deleted (with
+    phoneme units, all of them)."""
+    if unit_phonemes is None:
+        return np.ones(len(units), bool)
+    return np.array([len(tuple(p)) == 1 for p in unit_phonemes], bool)
+
+
 def _segment_utterance(corpus: CorpusSegments) -> np.ndarray:
     """int [S]: the utterance of every segment."""
     return np.repeat(np.arange(corpus.n_utterances), np.diff(corpus.seg_off))
@@ -120,30 +141,52 @@ def _padded_units(vocab: Vocabulary, words: np.ndarray, width: int) -> tuple[np.
     return out, lens
 
 
-def _one_unit_pairs(segs, us, ls, cands, uc, lc, i: int, close: np.ndarray, counts: np.ndarray):
-    """(s, w) pairs of spellings and intended words that differ at unit i only, in close units, w
-    said in more lattices.  Rows are keyed by their spelling with unit i masked (one int64 each)."""
-    ms, mc = ls > i, lc > i
-    rows = np.concatenate([us[ms], uc[mc]]) + 2          # pad -1 -> 1, units -> >= 2
-    rows[:, i] = 0                                         # the masked unit
-    base = int(rows.max()) + 1
+def _equal_rows(rs: np.ndarray, rc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(i, j) of every pair of equal rows rs[i] == rc[j]: each row (units >= 0, pad -1, mask -2)
+    becomes one int64 key, and the keys are matched by sorting."""
+    rows = np.concatenate([rs, rc]) + 2
+    base = int(rows.max(initial=0)) + 1
     if base ** rows.shape[1] >= 2 ** 62:
         raise ValueError(f"channel: {rows.shape[1]} units of {base} kinds do not fit one int64 key")
     key = rows @ (base ** np.arange(rows.shape[1], dtype=np.int64))
-    ks, kc = key[:ms.sum()], key[ms.sum():]
-    S, C, s_unit, c_unit = segs[ms], cands[mc], us[ms, i], uc[mc, i]
+    ks, kc = key[:len(rs)], key[len(rs):]
     order = np.argsort(kc, kind="stable")
     lo, hi = np.searchsorted(kc[order], ks, "left"), np.searchsorted(kc[order], ks, "right")
     reps = hi - lo
-    si = np.repeat(np.arange(len(S)), reps)
+    si = np.repeat(np.arange(len(rs)), reps)
     ci = order[np.repeat(lo, reps) + np.arange(reps.sum()) - np.repeat(np.cumsum(reps) - reps, reps)]
+    return si, ci
+
+
+def _one_unit_pairs(segs, us, ls, cands, uc, lc, i: int, close: np.ndarray, counts: np.ndarray):
+    """(s, w) pairs of spellings and intended words that differ at unit i only, in close units, w
+    said in more lattices.  Rows are keyed by their spelling with unit i masked."""
+    ms, mc = ls > i, lc > i
+    rs, rc = us[ms].copy(), uc[mc].copy()
+    rs[:, i] = rc[:, i] = -2                               # the masked unit
+    si, ci = _equal_rows(rs, rc)
+    S, C, s_unit, c_unit = segs[ms], cands[mc], us[ms, i], uc[mc, i]
     keep = (counts[C[ci]] > counts[S[si]]) & close[s_unit[si], c_unit[ci]]
     return S[si[keep]], C[ci[keep]]
 
 
+def _deletion_pairs(segs, us, ls, cands, uc, lc, i: int, single: np.ndarray, counts: np.ndarray,
+                    share: float):
+    """(s, w) pairs where deleting w's unit i, a one-phoneme unit, gives s, and w is said in at
+    least ``share`` times the lattices that say s."""
+    mc = (lc > i) & (lc >= 2)
+    mc[mc] = single[uc[mc, i]]
+    rc = np.concatenate([np.delete(uc[mc], i, axis=1), np.full((int(mc.sum()), 1), -1)], axis=1)
+    si, ci = _equal_rows(us, rc)
+    S, C = segs[si], cands[mc][ci]
+    keep = counts[C] >= share * counts[S]
+    return S[keep], C[keep]
+
+
 def variant_table(corpus: CorpusSegments, vocab: Vocabulary, close: np.ndarray,
-                  settings: ChannelSettings) -> tuple[np.ndarray, np.ndarray]:
-    """(off [len(vocab) + 1], flat): the intended words of spelling s are flat[off[s]:off[s + 1]]."""
+                  settings: ChannelSettings, single: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(off [len(vocab) + 1], flat): the intended words of spelling s are flat[off[s]:off[s + 1]].
+    ``single`` (:func:`single_phoneme_units`) is needed when ``settings.deletion_share > 0``."""
     n = len(vocab)
     counts = utterance_counts(corpus, n)
     lens = np.diff(vocab.arrays()[0][:n + 1])
@@ -157,8 +200,15 @@ def variant_table(corpus: CorpusSegments, vocab: Vocabulary, close: np.ndarray,
         uc, lc = _padded_units(vocab, cands, width)
         # two words that differ in exactly one unit agree everywhere else, at that one position
         pairs = [_one_unit_pairs(segs, us, ls, cands, uc, lc, i, close, counts) for i in range(width)]
+        if settings.deletion_share > 0:
+            if single is None:
+                raise ValueError("variant_table: deletions (channel_deletion_share > 0) need the single-phoneme units")
+            pairs += [_deletion_pairs(segs, us, ls, cands, uc, lc, i, single, counts, settings.deletion_share)
+                      for i in range(width)]
         s_all = np.concatenate([p[0] for p in pairs]).astype(np.int64)
         w_all = np.concatenate([p[1] for p in pairs]).astype(np.int64)
+        # a w with two equal one-phoneme units side by side ('uu') gives the same s by either deletion
+        s_all, w_all = np.unique(np.stack([s_all, w_all]), axis=1)
     # per spelling, the most widespread intended words first; ties by id, so the table is deterministic
     order = np.lexsort((w_all, -counts[w_all], s_all))
     s_all, w_all = s_all[order], w_all[order]
@@ -169,11 +219,11 @@ def variant_table(corpus: CorpusSegments, vocab: Vocabulary, close: np.ndarray,
 
 
 def add_channel(corpus: CorpusSegments, vocab: Vocabulary, close: np.ndarray,
-                settings: ChannelSettings) -> CorpusSegments:
+                settings: ChannelSettings, single: np.ndarray | None = None) -> CorpusSegments:
     """The segment table with one extra segment per (segment, intended variant) pair."""
     if not settings.active:
         return corpus
-    off, flat = variant_table(corpus, vocab, close, settings)
+    off, flat = variant_table(corpus, vocab, close, settings, single)
     reps = off[corpus.seg_word + 1] - off[corpus.seg_word]
     src = np.repeat(np.arange(len(corpus.seg_word)), reps)             # the segment each copy reads
     rank = np.arange(len(src)) - np.repeat(np.cumsum(reps) - reps, reps)
@@ -200,7 +250,9 @@ def pronunciation_variants(sentences, unit_phonemes, settings: ChannelSettings) 
     each spelling s that replaces one of its units by a close one (:func:`close_units`), if the
     sentences say s in fewer sentences than w; each s keeps its ``variants`` most widespread
     words.  The same rules as :func:`variant_table`, with the selected list in place of the
-    lattices.  Words whose syllables are not in the inventory get none."""
+    lattices.  Words whose syllables are not in the inventory get none.  With
+    ``deletion_share > 0`` also the spellings that drop one one-phoneme unit of w, if w is said
+    in at least ``deletion_share`` times the sentences that say that spelling."""
     if not settings.active:
         return {}
     inventory = [tuple(p) for p in unit_phonemes]
@@ -217,6 +269,10 @@ def pronunciation_variants(sentences, unit_phonemes, settings: ChannelSettings) 
             for j in near[index[u]]:
                 spelling = sum(units[:i], ()) + inventory[j] + sum(units[i + 1:], ())
                 if counts["".join(spelling)] < counts[w]:
+                    cand[spelling].append(w)
+            if settings.deletion_share > 0 and len(u) == 1 and len(units) > settings.min_units:
+                spelling = sum(units[:i], ()) + sum(units[i + 1:], ())
+                if counts[w] >= settings.deletion_share * counts["".join(spelling)] and w not in cand[spelling]:
                     cand[spelling].append(w)
     out: dict[str, list[tuple[str, ...]]] = defaultdict(list)
     for spelling, words in sorted(cand.items()):

@@ -111,7 +111,8 @@ def channel_from_config(cfg) -> ChannelSettings:
     for Algorithm 1's final recognition (``iterative.final_channel``)."""
     s = cfg.segmentation
     return ChannelSettings(eps=s.channel_eps, variants=s.channel_variants,
-                           min_utterances=s.channel_min_utterances, min_units=s.channel_min_units)
+                           min_utterances=s.channel_min_utterances, min_units=s.channel_min_units,
+                           deletion_share=s.channel_deletion_share)
 
 
 def make_segmenter(cfg, *, units: str, lists: int, seed: int) -> Segmenter:

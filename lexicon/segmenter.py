@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from rescam.lexicon import ffbs, pitman_yor
-from rescam.lexicon.channel import ChannelSettings, add_channel, channel_closeness
+from rescam.lexicon.channel import ChannelSettings, add_channel, channel_closeness, single_phoneme_units
 from rescam.lexicon.lattice import Lattice
 from rescam.lexicon.segments import CorpusSegments, Vocabulary, corpus_segments, text_lattice
 from rescam.lexicon.type_moves import type_move_sweep
@@ -137,6 +137,7 @@ class Segmenter:
         self.settings = settings or SegmenterSettings()
         self.vocab = Vocabulary(units, separator=separator)
         self._close = channel_closeness(self.vocab.units, unit_phonemes) if self.settings.channel.active else None
+        self._single = single_phoneme_units(self.vocab.units, unit_phonemes)
         self.n_chains = n_chains
         self._seeds = np.random.SeedSequence(seed).spawn(n_chains)
         self.chains: list[_Chain] = []
@@ -157,7 +158,7 @@ class Segmenter:
         self.corpus = corpus_segments(lattices, self.vocab, max_units=s.max_units, max_paths=s.max_paths,
                                       acoustic_scale=s.acoustic_scale, lm_scale=s.lm_scale)
         if self._close is not None:
-            self.corpus = add_channel(self.corpus, self.vocab, self._close, s.channel)
+            self.corpus = add_channel(self.corpus, self.vocab, self._close, s.channel, self._single)
         w_off, w_units = self.vocab.arrays()
         N = self.corpus.n_utterances
         bound = int(np.sum(self.corpus.longest) + N)          # tokens (words + EOS) of any state

@@ -34,7 +34,7 @@ import math
 import numpy as np
 
 from rescam.lexicon.pitman_yor import BOS, EMPTY, EOS, HPYState
-from rescam.lexicon.channel import add_channel, channel_closeness
+from rescam.lexicon.channel import add_channel, channel_closeness, single_phoneme_units
 from rescam.lexicon.segmenter import SegmenterSettings, WordLists
 from rescam.lexicon.segments import CorpusSegments, Vocabulary, corpus_segments, text_lattice
 
@@ -397,6 +397,7 @@ class ReferenceSegmenter:
                              "use SegmenterSettings(type_moves=0)")
         self.vocab = Vocabulary(units, separator=separator)
         self._close = channel_closeness(self.vocab.units, unit_phonemes) if self.settings.channel.active else None
+        self._single = single_phoneme_units(self.vocab.units, unit_phonemes)
         self.n_chains = 1
         # the same stream as chain 0 of Segmenter (SeedSequence(seed).spawn(K)[0] for any K)
         self.rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
@@ -419,7 +420,7 @@ class ReferenceSegmenter:
         self.corpus = corpus_segments(lattices, self.vocab, max_units=s.max_units, max_paths=s.max_paths,
                                       acoustic_scale=s.acoustic_scale)
         if self._close is not None:
-            self.corpus = add_channel(self.corpus, self.vocab, self._close, s.channel)
+            self.corpus = add_channel(self.corpus, self.vocab, self._close, s.channel, self._single)
         if self.model is None:
             self.model = ReferenceHPY(len(self.vocab.units), self.vocab.words, lam=s.length_mean,
                                       g_eos=s.eos_base)

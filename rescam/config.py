@@ -277,6 +277,9 @@ class SegmentationSettings(_Strict):
     channel_variants: Annotated[int, Field(ge=1)] = 4       # intended words per segment, at most
     channel_min_utterances: Annotated[int, Field(ge=1)] = 3  # lattices an intended word must occur in
     channel_min_units: Annotated[int, Field(ge=1)] = 2      # shortest segment that may stand for another word
+    # and a word one one-phoneme unit longer ('shiro' for 'ushiro'), when that word is in at least this
+    # share of the segment's lattices (0: no deletions; needs channel_eps > 0)
+    channel_deletion_share: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 0.0
 
 
 class IterativeSettings(_Strict):
@@ -316,6 +319,8 @@ class RescamConfig(_Strict):
     def _final_channel_weight(self) -> "RescamConfig":
         if self.iterative.final_channel and self.segmentation.channel_eps == 0:
             raise ValueError("iterative.final_channel needs the channel's weight, segmentation.channel_eps > 0")
+        if self.segmentation.channel_deletion_share > 0 and self.segmentation.channel_eps == 0:
+            raise ValueError("segmentation.channel_deletion_share needs the channel's weight, segmentation.channel_eps > 0")
         return self
 
 

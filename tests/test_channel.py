@@ -12,7 +12,7 @@ from rescam.lexicon.channel import (ChannelSettings, add_channel, channel_closen
                                    pronunciation_variants, utterance_counts, variant_table)
 from rescam.lexicon.lattice import Lattice
 from rescam.lexicon.ngram import KneserNeyLM
-from rescam.lexicon.phonemes import JULIUS_PHONEMES, romaji_to_phonemes
+from rescam.lexicon.phonemes import JULIUS_PHONEMES, romaji_to_phonemes, syllabify
 from rescam.lexicon.pipeline import settings_from_config, syllable_units
 from rescam.lexicon.recognition import Lexicon, build_lexicon, recognize, syllable_lexicon
 from rescam.lexicon.recognizer import SimulatedRecognizer
@@ -146,6 +146,67 @@ def test_segmenter_reads_a_misspelling_as_the_corpus_word():
     assert read(on, range(12)) == 1.0         # the 'hidari' utterances keep their word
 
 
+def _table(vocab, corpus, close, ch):
+    single = np.array([len(p) == 1 for p in LEX.values()])
+    off, flat = variant_table(corpus, vocab, close, ch, single)
+    return {vocab.spell(s): [vocab.spell(int(w)) for w in flat[off[s]:off[s + 1]]] for s in range(len(vocab))
+            if off[s + 1] > off[s]}
+
+
+def test_deletions_stand_for_a_word_one_single_phoneme_unit_longer():
+    # 'ushiro' whole in 6 lattices, with its 'u' deleted in 2: 'shiro' is in all 8 (a suffix in 6)
+    utts = ([("u", "shi", "ro")] * 6 + [("shi", "ro")] * 2 + [("ko", "u", "ba", "N")] * 4 + [("ko", "ba", "N")]
+            + [("hi", "da", "ri")] * 4 + [("hi", "da")] + [("ku", "u", "u")] * 3)
+    vocab, corpus, close, ch = _corpus(utts, deletion_share=0.5)
+    var = _table(vocab, corpus, close, ch)
+    assert "ushiro" in var["shiro"]              # 6 >= 0.5 * 8: the fragment is mostly said whole
+    assert "koubaN" in var["kobaN"]              # an inner 'u' deleted
+    assert "koubaN" in var["kouba"]              # a final 'N' deleted (4 >= 0.5 * 4)
+    assert "hidari" not in var.get("hida", [])   # 'ri' is two phonemes: not one deleted phoneme
+    assert "shiro" not in var.get("ushiro", [])  # the channel never drops a unit from a spelling
+    assert var["kuu"].count("kuuu") == 1         # either 'u' deleted gives 'kuu': one pair
+    strict = _table(*_corpus(utts, deletion_share=0.9))
+    assert "ushiro" not in strict.get("shiro", [])   # 6 < 0.9 * 8
+    assert "koubaN" in strict["kobaN"]               # 4 >= 0.9 * 1
+    # without deletions the table is the substitution channel's alone, as before
+    off_ = _table(*_corpus(utts))
+    assert all(len(w) == len(s) for s, ws in off_.items() for w in ws)
+    assert "ushiro" not in off_.get("shiro", [])
+    with pytest.raises(ValueError, match="single-phoneme"):
+        variant_table(corpus, vocab, close, ch)
+
+
+def test_segmenter_reads_a_deleted_unit_as_the_corpus_word():
+    # 'ushiro' in 12 utterances, 'shiro' (its 'u' deleted) in 3, after a carrier. Without deletions
+    # no list can hold 'ushiro' in a 'shiro' utterance; with them the word model (12 tokens of
+    # 'ushiro' against a new type) makes that the likelier reading. Fixed seeds; 4 chains x 30 sweeps.
+    carrier = [("ko", "ko", "wa"), ("so", "re", "wa"), ("a", "re", "ga")]
+    utts = [carrier[n % 3] + ("u", "shi", "ro") for n in range(12)]
+    utts += [carrier[n % 3] + ("shi", "ro") for n in range(3)]
+
+    def lists(share):
+        s = SegmenterSettings(sweeps=30, channel=ChannelSettings(eps=0.05, deletion_share=share))
+        seg = Segmenter(SYLL, s, n_chains=4, seed=3, unit_phonemes=tuple(LEX.values()))
+        seg.set_text(utts)
+        seg.run()
+        return seg.lists().words
+
+    def read(words, utts):     # share of those utterances whose words spell 'ushiro' (whole or glued)
+        return np.mean([("ushiro" in "".join(lst[n])) for lst in words for n in utts])
+
+    def split_u(words):        # utterances with 'u' as a word of its own: 'ushiro' cut as 'u shiro'
+        return sum("u" in lst[n] for lst in words for n in range(len(utts)))
+
+    off, on = lists(0.0), lists(0.5)
+    assert read(off, range(12, 15)) == 0.0
+    # observed 11 of 12 with these seeds (two chains glue 'wa' to the word, and read 'gashiro' as
+    # it is once); 0.75 allows one chain in four to read every spelling as it is
+    assert read(on, range(12, 15)) >= 0.75
+    # without deletions one chain of these four cuts the 12 whole words as 'u shiro' (the failure
+    # of Experiment I's 'shiro' trials); with them none does
+    assert split_u(off) >= 12 and split_u(on) == 0
+
+
 def test_reference_follows_numba_chain_with_the_channel():
     rec = SimulatedRecognizer(per=0.2, density=1.5)
     utts = [("k", "o", "k", "o", "w", "a", "m", "a", "e"), ("k", "o", "k", "o", "w", "a", "m", "o", "e")] * 3
@@ -171,6 +232,12 @@ def test_channel_settings_errors_name_the_field():
         load_config(None, {"segmentation.channel_eps": -0.1})
     with pytest.raises(ValueError, match="unit_phonemes"):
         channel_closeness(("a", "b"), [("a",)])
+    with pytest.raises(ValueError, match="segmentation.channel_deletion_share"):
+        ChannelSettings(eps=0.0, deletion_share=0.5)
+    with pytest.raises(ValueError, match="segmentation.channel_deletion_share"):
+        ChannelSettings(eps=0.1, deletion_share=1.5)
+    with pytest.raises(ConfigError, match="channel_deletion_share"):
+        load_config(None, {"segmentation.channel_deletion_share": 0.5})
     cfg = load_config(None, {"segmentation.channel_eps": 0.02, "segmentation.channel_variants": 2})
     ch = settings_from_config(cfg).channel
     assert ch == ChannelSettings(eps=0.02, variants=2, min_utterances=3, min_units=2)
@@ -198,6 +265,19 @@ def test_pronunciation_variants_follow_the_segmenters_rules():
     assert "kaka" in one["kaki"] and "kaka" not in one.get("kake", [])   # the most widespread keeps it
     assert _variants(said, eps=0.02, min_units=4) == {}
     assert _variants(said, eps=0.0) == {}
+    raw = pronunciation_variants([u.split() for u in said], LEX.values(), ChannelSettings(eps=0.02))
+    units = lambda phones: len(syllabify(tuple(phones)))                          # noqa: E731
+    assert all(units(p) == units(romaji_to_phonemes(w)) for w, ps in raw.items() for p in ps)  # no deletions
+
+
+def test_pronunciation_variants_with_deletions():
+    said = ["ushiro dane"] * 6 + ["shiro dane"] * 2 + ["hidari"] * 4 + ["hida"] * 2
+    var = _variants(said, eps=0.02, deletion_share=0.5)
+    assert "shiro" in var["ushiro"]             # 6 >= 0.5 * 2
+    assert "hida" not in var["hidari"]          # 'ri' is two phonemes
+    assert "shiro" not in _variants(said, eps=0.02, deletion_share=0.5, min_units=3).get("ushiro", [])
+    assert "shiro" not in _variants(["ushiro"] * 3 + ["shiro"] * 7, eps=0.02, deletion_share=0.5).get("ushiro", [])
+    assert "shiro" not in _variants(said, eps=0.02).get("ushiro", [])
 
 
 def test_lexicon_reads_a_variant_at_the_channels_weight():
