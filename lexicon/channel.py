@@ -73,18 +73,20 @@ class ChannelSettings:
     min_utterances: int = 3     # lattices an intended word must occur in as a segment
     min_units: int = 2          # shortest segment (in units) that may stand for another word
     deletion_share: float = 0.0  # deletions: w in >= this share of the lattices of s (0: no deletions)
+    two_edit_units: int = 0     # spellings of at least this many units may differ in two units (0: never)
 
     def __post_init__(self) -> None:
         checks = {"channel_eps": (self.eps, 0.0 <= self.eps < 1.0), "channel_variants": (self.variants, self.variants >= 1),
                   "channel_min_utterances": (self.min_utterances, self.min_utterances >= 1),
                   "channel_min_units": (self.min_units, self.min_units >= 1),
-                  "channel_deletion_share": (self.deletion_share, 0.0 <= self.deletion_share <= 1.0)}
+                  "channel_deletion_share": (self.deletion_share, 0.0 <= self.deletion_share <= 1.0),
+                  "channel_two_edit_units": (self.two_edit_units, self.two_edit_units == 0 or self.two_edit_units >= 2)}
         for name, (value, ok) in checks.items():
             if not ok:
                 raise ValueError(f"segmentation.{name}: invalid value {value!r}")
-        if self.deletion_share > 0 and self.eps == 0:
-            raise ValueError("segmentation.channel_deletion_share: deletions need the channel's weight, "
-                             "segmentation.channel_eps > 0")
+        for name, value in (("channel_deletion_share", self.deletion_share), ("channel_two_edit_units", self.two_edit_units)):
+            if value > 0 and self.eps == 0:
+                raise ValueError(f"segmentation.{name}: needs the channel's weight, segmentation.channel_eps > 0")
 
     @property
     def active(self) -> bool:
@@ -170,6 +172,19 @@ def _one_unit_pairs(segs, us, ls, cands, uc, lc, i: int, close: np.ndarray, coun
     return S[si[keep]], C[ci[keep]]
 
 
+def _two_unit_pairs(segs, us, ls, cands, uc, lc, i: int, j: int, close: np.ndarray, counts: np.ndarray,
+                    min_len: int):
+    """(s, w) pairs of spellings of at least ``min_len`` units that differ from w at units i and j,
+    both in close units, w said in more lattices."""
+    ms, mc = (ls > j) & (ls >= min_len), (lc > j) & (lc >= min_len)
+    rs, rc = us[ms].copy(), uc[mc].copy()
+    rs[:, [i, j]] = rc[:, [i, j]] = -2
+    si, ci = _equal_rows(rs, rc)
+    S, C, us_, uc_ = segs[ms][si], cands[mc][ci], us[ms][si], uc[mc][ci]
+    keep = (counts[C] > counts[S]) & close[us_[:, i], uc_[:, i]] & close[us_[:, j], uc_[:, j]]
+    return S[keep], C[keep]
+
+
 def _deletion_pairs(segs, us, ls, cands, uc, lc, i: int, single: np.ndarray, counts: np.ndarray,
                     share: float):
     """(s, w) pairs where deleting w's unit i, a one-phoneme unit, gives s, and w is said in at
@@ -183,9 +198,10 @@ def _deletion_pairs(segs, us, ls, cands, uc, lc, i: int, single: np.ndarray, cou
     return S[keep], C[keep]
 
 
-def variant_table(corpus: CorpusSegments, vocab: Vocabulary, close: np.ndarray,
-                  settings: ChannelSettings, single: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(off [len(vocab) + 1], flat): the intended words of spelling s are flat[off[s]:off[s + 1]].
+def variant_table(corpus: CorpusSegments, vocab: Vocabulary, close: np.ndarray, settings: ChannelSettings,
+                  single: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(off [len(vocab) + 1], flat, edits): the intended words of spelling s are
+    flat[off[s]:off[s + 1]], each ``edits`` units away (1, or 2 with ``two_edit_units``).
     ``single`` (:func:`single_phoneme_units`) is needed when ``settings.deletion_share > 0``."""
     n = len(vocab)
     counts = utterance_counts(corpus, n)
@@ -193,7 +209,7 @@ def variant_table(corpus: CorpusSegments, vocab: Vocabulary, close: np.ndarray,
     segs = np.unique(corpus.seg_word)
     segs = segs[lens[segs] >= settings.min_units]
     cands = np.flatnonzero((counts >= settings.min_utterances) & (lens >= settings.min_units))
-    s_all, w_all = np.zeros(0, np.int64), np.zeros(0, np.int64)
+    s_all, w_all, e_all = np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64)
     if len(segs) and len(cands):
         width = int(max(lens[segs].max(), lens[cands].max()))
         us, ls = _padded_units(vocab, segs, width)
@@ -205,17 +221,24 @@ def variant_table(corpus: CorpusSegments, vocab: Vocabulary, close: np.ndarray,
                 raise ValueError("variant_table: deletions (channel_deletion_share > 0) need the single-phoneme units")
             pairs += [_deletion_pairs(segs, us, ls, cands, uc, lc, i, single, counts, settings.deletion_share)
                       for i in range(width)]
+        n_one = len(pairs)
+        if settings.two_edit_units:
+            pairs += [_two_unit_pairs(segs, us, ls, cands, uc, lc, i, j, close, counts, settings.two_edit_units)
+                      for i in range(width) for j in range(i + 1, width)]
         s_all = np.concatenate([p[0] for p in pairs]).astype(np.int64)
         w_all = np.concatenate([p[1] for p in pairs]).astype(np.int64)
+        e_all = np.concatenate([np.full(len(p[0]), 1 if k < n_one else 2, np.int64) for k, p in enumerate(pairs)])
         # a w with two equal one-phoneme units side by side ('uu') gives the same s by either deletion
-        s_all, w_all = np.unique(np.stack([s_all, w_all]), axis=1)
-    # per spelling, the most widespread intended words first; ties by id, so the table is deterministic
-    order = np.lexsort((w_all, -counts[w_all], s_all))
-    s_all, w_all = s_all[order], w_all[order]
+        s_all, first = np.unique(np.stack([s_all, w_all]), axis=1, return_index=True)
+        s_all, w_all, e_all = s_all[0], s_all[1], e_all[first]
+    # per spelling, the closest and then the most widespread intended words first; ties by id,
+    # so the table is deterministic
+    order = np.lexsort((w_all, -counts[w_all], e_all, s_all))
+    s_all, w_all, e_all = s_all[order], w_all[order], e_all[order]
     keep = np.arange(len(s_all)) - np.searchsorted(s_all, s_all, "left") < settings.variants
-    s_all, w_all = s_all[keep], w_all[keep]
+    s_all, w_all, e_all = s_all[keep], w_all[keep], e_all[keep]
     off = np.concatenate([[0], np.cumsum(np.bincount(s_all, minlength=n))]).astype(np.int64)
-    return off, w_all
+    return off, w_all, e_all
 
 
 def add_channel(corpus: CorpusSegments, vocab: Vocabulary, close: np.ndarray,
@@ -223,16 +246,17 @@ def add_channel(corpus: CorpusSegments, vocab: Vocabulary, close: np.ndarray,
     """The segment table with one extra segment per (segment, intended variant) pair."""
     if not settings.active:
         return corpus
-    off, flat = variant_table(corpus, vocab, close, settings, single)
+    off, flat, edits = variant_table(corpus, vocab, close, settings, single)
     reps = off[corpus.seg_word + 1] - off[corpus.seg_word]
     src = np.repeat(np.arange(len(corpus.seg_word)), reps)             # the segment each copy reads
     rank = np.arange(len(src)) - np.repeat(np.cumsum(reps) - reps, reps)
     extra_word = flat[off[corpus.seg_word[src]] + rank]
+    extra_edits = edits[off[corpus.seg_word[src]] + rank]
     utt = _segment_utterance(corpus)
     start = np.concatenate([corpus.seg_start, corpus.seg_start[src]])
     end = np.concatenate([corpus.seg_end, corpus.seg_end[src]])
     word = np.concatenate([corpus.seg_word, extra_word])
-    ac = np.concatenate([corpus.seg_ac, corpus.seg_ac[src] + np.log(settings.eps)])
+    ac = np.concatenate([corpus.seg_ac, corpus.seg_ac[src] + extra_edits * np.log(settings.eps)])   # eps per unit
     u_all = np.concatenate([utt, utt[src]])
     # by utterance, then start node (the layout ffbs.sweep reads); the originals keep their order
     order = np.lexsort((np.arange(len(word)), start, u_all))

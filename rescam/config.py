@@ -280,6 +280,9 @@ class SegmentationSettings(_Strict):
     # and a word one one-phoneme unit longer ('shiro' for 'ushiro'), when that word is in at least this
     # share of the segment's lattices (0: no deletions; needs channel_eps > 0)
     channel_deletion_share: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 0.0
+    # spellings of at least this many units may also stand for a word two close units away, at
+    # weight channel_eps ** 2 (0: never)
+    channel_two_edit_units: Annotated[int, Field(ge=0)] = 0
 
 
 class IterativeSettings(_Strict):
@@ -319,8 +322,9 @@ class RescamConfig(_Strict):
     def _final_channel_weight(self) -> "RescamConfig":
         if self.iterative.final_channel and self.segmentation.channel_eps == 0:
             raise ValueError("iterative.final_channel needs the channel's weight, segmentation.channel_eps > 0")
-        if self.segmentation.channel_deletion_share > 0 and self.segmentation.channel_eps == 0:
-            raise ValueError("segmentation.channel_deletion_share needs the channel's weight, segmentation.channel_eps > 0")
+        for key in ("channel_deletion_share", "channel_two_edit_units"):
+            if getattr(self.segmentation, key) > 0 and self.segmentation.channel_eps == 0:
+                raise ValueError(f"segmentation.{key} needs the channel's weight, segmentation.channel_eps > 0")
         return self
 
 

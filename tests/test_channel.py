@@ -50,7 +50,7 @@ def test_close_units_are_one_phoneme_apart():
 def test_variant_table_takes_widespread_words_one_unit_away():
     utts = [("hi", "da", "ri")] * 4 + [("hi", "da", "di")] * 2 + [("ma", "e")] * 3 + [("mo", "e"), ("hi", "ri", "ri")]
     vocab, corpus, close, ch = _corpus(utts)
-    off, flat = variant_table(corpus, vocab, close, ch)
+    off, flat, _ = variant_table(corpus, vocab, close, ch)
     var = {vocab.spell(s): [vocab.spell(int(w)) for w in flat[off[s]:off[s + 1]]] for s in range(len(vocab))
            if off[s + 1] > off[s]}
     assert "hidari" in var["hidadi"]          # said in 4 lattices: may be intended
@@ -71,7 +71,7 @@ def test_variant_table_limits_and_orders_variants():
     many = [("ka", v) for v in ("a", "i", "u", "e", "o")]
     utts = [u for u in many for _ in range(3 + many.index(u))] + [("ka", "ka")]
     vocab, corpus, close, ch = _corpus(utts, variants=2)
-    off, flat = variant_table(corpus, vocab, close, ch)
+    off, flat, _ = variant_table(corpus, vocab, close, ch)
     s = _word(vocab, "ka", "ka")
     got = [vocab.spell(int(w)) for w in flat[off[s]:off[s + 1]]]
     # 'kaka' is one phoneme from 'kaa' (k deleted) only; 'kai' etc. are two away
@@ -85,7 +85,7 @@ def test_add_channel_layout_and_scores():
     utts = [("hi", "da", "ri")] * 4 + [("hi", "da", "di"), ("mo", "e", "hi")] + [("ma", "e")] * 3
     vocab, corpus, close, ch = _corpus(utts, eps=0.05)
     aug = add_channel(corpus, vocab, close, ch)
-    off, flat = variant_table(corpus, vocab, close, ch)
+    off, flat, _ = variant_table(corpus, vocab, close, ch)
     n_extra = int(np.sum(off[corpus.seg_word + 1] - off[corpus.seg_word]))
     assert n_extra > 0 and len(aug.seg_word) == len(corpus.seg_word) + n_extra
     for n in range(aug.n_utterances):
@@ -148,7 +148,7 @@ def test_segmenter_reads_a_misspelling_as_the_corpus_word():
 
 def _table(vocab, corpus, close, ch):
     single = np.array([len(p) == 1 for p in LEX.values()])
-    off, flat = variant_table(corpus, vocab, close, ch, single)
+    off, flat, _ = variant_table(corpus, vocab, close, ch, single)
     return {vocab.spell(s): [vocab.spell(int(w)) for w in flat[off[s]:off[s + 1]]] for s in range(len(vocab))
             if off[s + 1] > off[s]}
 
@@ -174,6 +174,36 @@ def test_deletions_stand_for_a_word_one_single_phoneme_unit_longer():
     assert "ushiro" not in off_.get("shiro", [])
     with pytest.raises(ValueError, match="single-phoneme"):
         variant_table(corpus, vocab, close, ch)
+
+
+def test_two_edits_for_long_spellings_at_eps_squared():
+    # 'pasokoN' whole in 5 lattices; 'pazogoN' (s/z and k/g) in 1; 'hidari' 4 / 'fidadi' 1
+    utts = ([("pa", "so", "ko", "N")] * 5 + [("pa", "zo", "go", "N"), ("pa", "so", "go", "N")]
+            + [("hi", "da", "ri")] * 4 + [("fi", "da", "di")])
+    vocab, corpus, close, ch = _corpus(utts, two_edit_units=4)
+    single = np.array([len(p) == 1 for p in LEX.values()])
+    off, flat, edits = variant_table(corpus, vocab, close, ch, single)
+    var = {vocab.spell(s): dict(zip([vocab.spell(int(w)) for w in flat[off[s]:off[s + 1]]], edits[off[s]:off[s + 1]]))
+           for s in range(len(vocab)) if off[s + 1] > off[s]}
+    assert var["pazogoN"]["pasokoN"] == 2 and var["pasogoN"]["pasokoN"] == 1
+    assert "hidari" not in var.get("fidadi", {})              # 3 units < two_edit_units = 4
+    assert all(np.diff(edits[off[s]:off[s + 1]]).min(initial=0) >= 0 for s in range(len(vocab)))  # closest first
+    three = _table(*_corpus(utts, two_edit_units=3))
+    assert "hidari" in three["fidadi"]
+    assert "pasokoN" not in _table(*_corpus(utts)).get("pazogoN", [])     # off by default
+    # the extra segment of a two-unit variant pays eps twice
+    aug = add_channel(corpus, vocab, close, ch, single)
+    n, pk = 5, _word(vocab, "pa", "so", "ko", "N")
+    a, b = aug.seg_off[n], aug.seg_off[n + 1]
+    a0, b0 = corpus.seg_off[n], corpus.seg_off[n + 1]
+    whole = [x for s_, e, w, x in zip(aug.seg_start[a:b], aug.seg_end[a:b], aug.seg_word[a:b], aug.seg_ac[a:b])
+             if w == pk and s_ == 0 and e == 4]
+    own = [x for s_, e, x in zip(corpus.seg_start[a0:b0], corpus.seg_end[a0:b0], corpus.seg_ac[a0:b0]) if s_ == 0 and e == 4]
+    assert whole == [pytest.approx(own[0] + 2 * np.log(0.05))]
+    with pytest.raises(ValueError, match="segmentation.channel_two_edit_units"):
+        ChannelSettings(eps=0.0, two_edit_units=4)
+    with pytest.raises(ValueError, match="segmentation.channel_two_edit_units"):
+        ChannelSettings(eps=0.1, two_edit_units=1)
 
 
 def test_segmenter_reads_a_deleted_unit_as_the_corpus_word():
