@@ -24,7 +24,11 @@ one such unit of w gives s ('shiro' for 'ushiro', 'seNpuki' for 'seNpuuki').  Th
 way it points differs here: when the deleted unit is w's first or last, s is a substring of w and
 every lattice that has w has s too, so "w in more lattices" never holds.  The condition is instead
 that w is in at least ``deletion_share`` times as many lattices as s: the fragment is mostly said
-inside the whole word.  The same rule applies to inner deletions, where s is not a substring.  The channel points
+inside the whole word.  The same rule applies to inner deletions, where s is not a substring.
+
+With ``two_edit_units = k > 0`` a spelling of at least k units may also stand for a commoner w
+that differs from it in two units, both pairs close, at weight eps ** 2: a long word under PER
+0.2 often carries two errors.  A spelling's one-unit words come before its two-unit words.  The channel points
 from the rarer spelling to the commoner one only: a symmetric one lets a chain settle in the
 mode where every 'hidari' is read as the rarer 'hidadi' (each token pays eps, but leaving the
 mode one utterance at a time costs a new word type each step; we saw one chain in four stay
