@@ -16,7 +16,14 @@ intended word w that differs from s in one unit,
 
 where w must itself occur as a segment in at least ``min_utterances`` lattices (an intended
 word is something the corpus says, not any string) and in more lattices than s does, and at
-most ``variants`` such w per segment are kept, the most widespread first.
+most ``variants`` such w per segment are kept, the most widespread first.  The channel points
+from the rarer spelling to the commoner one only: a symmetric one lets a chain settle in the
+mode where every 'hidari' is read as the rarer 'hidadi' (each token pays eps, but leaving the
+mode one utterance at a time costs a new word type each step; we saw one chain in four stay
+there on a toy corpus).  Each (segment, w) pair becomes one more segment
+with the same nodes, word w and acoustic score ``ac + log eps``.  The blocked sampler
+(``ffbs.py``) and the type moves then sum over the intended words exactly as over any other
+segments: nothing in them changes, and the lists hold intended words.
 
 With ``deletion_share > 0`` the channel also covers one deleted phoneme that was a unit of its
 own (a vowel or 'N'): s may stand for a w one unit longer, at the same weight eps, when deleting
@@ -28,14 +35,8 @@ inside the whole word.  The same rule applies to inner deletions, where s is not
 
 With ``two_edit_units = k > 0`` a spelling of at least k units may also stand for a commoner w
 that differs from it in two units, both pairs close, at weight eps ** 2: a long word under PER
-0.2 often carries two errors.  A spelling's one-unit words come before its two-unit words.  The channel points
-from the rarer spelling to the commoner one only: a symmetric one lets a chain settle in the
-mode where every 'hidari' is read as the rarer 'hidadi' (each token pays eps, but leaving the
-mode one utterance at a time costs a new word type each step; we saw one chain in four stay
-there on a toy corpus).  Each (segment, w) pair becomes one more segment
-with the same nodes, word w and acoustic score ``ac + log eps``.  The blocked sampler
-(``ffbs.py``) and the type moves then sum over the intended words exactly as over any other
-segments: nothing in them changes, and the lists hold intended words.
+0.2 often carries two errors.  A spelling's one-unit words come before its two-unit words.
+The final recognition's variants (below) are one substituted or deleted unit only.
 
 The weights are not normalised over surfaces (like the lattices' acoustic scores, only their
 ratios along competing paths matter); ``eps`` is the price of one substituted unit relative
@@ -189,7 +190,7 @@ def _two_unit_pairs(segs, us, ls, cands, uc, lc, i: int, j: int, close: np.ndarr
     return S[keep], C[keep]
 
 
-def _deletion_pairs(segs, us, ls, cands, uc, lc, i: int, single: np.ndarray, counts: np.ndarray,
+def _deletion_pairs(segs, us, cands, uc, lc, i: int, single: np.ndarray, counts: np.ndarray,
                     share: float):
     """(s, w) pairs where deleting w's unit i, a one-phoneme unit, gives s, and w is said in at
     least ``share`` times the lattices that say s."""
@@ -223,7 +224,7 @@ def variant_table(corpus: CorpusSegments, vocab: Vocabulary, close: np.ndarray, 
         if settings.deletion_share > 0:
             if single is None:
                 raise ValueError("variant_table: deletions (channel_deletion_share > 0) need the single-phoneme units")
-            pairs += [_deletion_pairs(segs, us, ls, cands, uc, lc, i, single, counts, settings.deletion_share)
+            pairs += [_deletion_pairs(segs, us, cands, uc, lc, i, single, counts, settings.deletion_share)
                       for i in range(width)]
         n_one = len(pairs)
         if settings.two_edit_units:

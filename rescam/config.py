@@ -322,6 +322,8 @@ class RescamConfig(_Strict):
     def _final_channel_weight(self) -> "RescamConfig":
         if self.iterative.final_channel and self.segmentation.channel_eps == 0:
             raise ValueError("iterative.final_channel needs the channel's weight, segmentation.channel_eps > 0")
+        if self.segmentation.channel_two_edit_units == 1:
+            raise ValueError("segmentation.channel_two_edit_units: 0 (off) or at least 2 units, got 1")
         for key in ("channel_deletion_share", "channel_two_edit_units"):
             if getattr(self.segmentation, key) > 0 and self.segmentation.channel_eps == 0:
                 raise ValueError(f"segmentation.{key} needs the channel's weight, segmentation.channel_eps > 0")

@@ -268,6 +268,10 @@ def test_channel_settings_errors_name_the_field():
         ChannelSettings(eps=0.1, deletion_share=1.5)
     with pytest.raises(ConfigError, match="channel_deletion_share"):
         load_config(None, {"segmentation.channel_deletion_share": 0.5})
+    with pytest.raises(ConfigError, match="channel_two_edit_units"):
+        load_config(None, {"segmentation.channel_eps": 0.02, "segmentation.channel_two_edit_units": 1})
+    with pytest.raises(ConfigError, match="channel_two_edit_units"):
+        load_config(None, {"segmentation.channel_two_edit_units": 4})
     cfg = load_config(None, {"segmentation.channel_eps": 0.02, "segmentation.channel_variants": 2})
     ch = settings_from_config(cfg).channel
     assert ch == ChannelSettings(eps=0.02, variants=2, min_utterances=3, min_units=2)
