@@ -9,7 +9,7 @@ import pytest
 
 from rescam.config import ConfigError, load_config
 from rescam.lexicon.channel import (ChannelSettings, add_channel, channel_closeness, close_units,
-                                   pronunciation_variants, utterance_counts, variant_table)
+                                   pronunciation_variants, single_phoneme_units, utterance_counts, variant_table)
 from rescam.lexicon.lattice import Lattice
 from rescam.lexicon.ngram import KneserNeyLM
 from rescam.lexicon.phonemes import JULIUS_PHONEMES, romaji_to_phonemes, syllabify
@@ -147,7 +147,7 @@ def test_segmenter_reads_a_misspelling_as_the_corpus_word():
 
 
 def _table(vocab, corpus, close, ch):
-    single = np.array([len(p) == 1 for p in LEX.values()])
+    single = single_phoneme_units(SYLL, LEX.values())
     off, flat, _ = variant_table(corpus, vocab, close, ch, single)
     return {vocab.spell(s): [vocab.spell(int(w)) for w in flat[off[s]:off[s + 1]]] for s in range(len(vocab))
             if off[s + 1] > off[s]}
@@ -170,24 +170,26 @@ def test_deletions_stand_for_a_word_one_single_phoneme_unit_longer():
     assert "koubaN" in strict["kobaN"]               # 4 >= 0.9 * 1
     # without deletions the table is the substitution channel's alone, as before
     off_ = _table(*_corpus(utts))
-    assert all(len(w) == len(s) for s, ws in off_.items() for w in ws)
+    n_units = lambda w: len(syllabify(romaji_to_phonemes(w)))                    # noqa: E731
+    assert all(n_units(w) == n_units(s) for s, ws in off_.items() for w in ws)
     assert "ushiro" not in off_.get("shiro", [])
     with pytest.raises(ValueError, match="single-phoneme"):
         variant_table(corpus, vocab, close, ch)
 
 
 def test_two_edits_for_long_spellings_at_eps_squared():
-    # 'pasokoN' whole in 5 lattices; 'pazogoN' (s/z and k/g) in 1; 'hidari' 4 / 'fidadi' 1
+    # 'pasokoN' whole in 5 lattices; 'pazogoN' (s/z and k/g) in 1; 'hidari' 4 / 'fidadi' 1;
+    # 'pazokoN' in 3: one unit from 'pazogoN', rarer than 'pasokoN' two units away
     utts = ([("pa", "so", "ko", "N")] * 5 + [("pa", "zo", "go", "N"), ("pa", "so", "go", "N")]
-            + [("hi", "da", "ri")] * 4 + [("fi", "da", "di")])
+            + [("hi", "da", "ri")] * 4 + [("fi", "da", "di")] + [("pa", "zo", "ko", "N")] * 3)
     vocab, corpus, close, ch = _corpus(utts, two_edit_units=4)
-    single = np.array([len(p) == 1 for p in LEX.values()])
+    single = single_phoneme_units(SYLL, LEX.values())
     off, flat, edits = variant_table(corpus, vocab, close, ch, single)
     var = {vocab.spell(s): dict(zip([vocab.spell(int(w)) for w in flat[off[s]:off[s + 1]]], edits[off[s]:off[s + 1]]))
            for s in range(len(vocab)) if off[s + 1] > off[s]}
     assert var["pazogoN"]["pasokoN"] == 2 and var["pasogoN"]["pasokoN"] == 1
     assert "hidari" not in var.get("fidadi", {})              # 3 units < two_edit_units = 4
-    assert all(np.diff(edits[off[s]:off[s + 1]]).min(initial=0) >= 0 for s in range(len(vocab)))  # closest first
+    assert list(var["pazogoN"]) == ["pazokoN", "pasokoN"]      # the closest first, then the commonest
     three = _table(*_corpus(utts, two_edit_units=3))
     assert "hidari" in three["fidadi"]
     assert "pasokoN" not in _table(*_corpus(utts)).get("pazogoN", [])     # off by default
