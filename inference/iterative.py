@@ -40,17 +40,21 @@ from rescam.lexicon.recognition import (Lexicon, build_lexicon, recognition_kwar
                                         syllable_lexicon, word_to_syllable_lattice)
 from rescam.scenes.schema import SceneSet
 
+from .consensus import consensus_scores, select_by_consensus
 from .estimate import point_estimate
 from .fit import Fit, draws, fit
 from .mutual_information import (SELECTIONS, location_word_ids, mutual_information, object_mutual_information,
                                  object_plugin_mutual_information, plugin_mutual_information, type_mutual_information)
 
 __all__ = ["Method", "METHODS", "get_method", "Iteration", "Algorithm1Result", "run_algorithm1",
-           "LOCATION_CLASS", "PHASES"]
+           "LOCATION_CLASS", "PHASES", "SELECTION_RULES", "select_list"]
 
 LOCATION_CLASS = "<LOC>"          # the class of the location words (Sec. 3.3.4)
 OBJECT_CLASS = "<OBJ>"            # ReSCAM+O: the class of the object words (Sec. 4.3)
 PHASES = ("recognition", "segmentation", "concept_learning", "mi_lm")
+#: ``iterative.selection``: the three scores of a list (rescam.inference.mutual_information) and
+#: "consensus" (rescam.inference.consensus: the list closest to the others, eq. 16 breaking ties)
+SELECTION_RULES = SELECTIONS + ("consensus",)
 
 
 @dataclass(frozen=True)
@@ -103,14 +107,18 @@ class Iteration:
     ari: float | None                      # of the selected list, when the scenes have truth
     sentences: list[list[str]]             # the selected list: the corpus of the new LM
     seconds: dict[str, float]
+    consensus: list[float] | None = None   # selection "consensus": each list's agreement A_k
 
     def summary(self) -> dict:
         """The per-iteration row of ``metrics.json`` (without the corpus)."""
-        return {"iteration": self.iteration, "mutual_information": self.mutual_information,
-                "selected": self.selected, "n_concepts": self.n_concepts,
-                "concept_words": self.concept_words, "lexicon_size": len(self.lexicon),
-                "location_word_types": sorted(set(self.location_words)), "ari": self.ari,
-                "seconds": self.seconds}
+        row = {"iteration": self.iteration, "mutual_information": self.mutual_information,
+               "selected": self.selected, "n_concepts": self.n_concepts,
+               "concept_words": self.concept_words, "lexicon_size": len(self.lexicon),
+               "location_word_types": sorted(set(self.location_words)), "ari": self.ari,
+               "seconds": self.seconds}
+        if self.consensus is not None:
+            row["consensus"] = self.consensus
+        return row
 
 
 @dataclass
@@ -238,9 +246,12 @@ def list_scores(result: Fit, ids: np.ndarray, selection: str = "eq16", vocabs=No
 
     ``selection`` ``"types"`` / ``"plugin"`` score by another reading of the mutual information
     (:mod:`~rescam.inference.mutual_information`; ``"types"`` is ReSCAM only and needs ``vocabs``
-    to tell words from padding; ``"plugin"`` with ReSCAM+O adds the object words' plug-in MI)."""
-    if selection not in SELECTIONS:
-        raise ValueError(f"iterative.selection: {selection!r} is not one of {', '.join(SELECTIONS)}")
+    to tell words from padding; ``"plugin"`` with ReSCAM+O adds the object words' plug-in MI).
+    ``"consensus"`` scores by eq. (16), which :func:`select_list` uses to break ties."""
+    if selection not in SELECTION_RULES:
+        raise ValueError(f"iterative.selection: {selection!r} is not one of {', '.join(SELECTION_RULES)}")
+    if selection == "consensus":
+        selection = "eq16"
     if selection == "types" and "C_O" in result.samples:
         raise ValueError("iterative.selection: 'types' is implemented for ReSCAM only; "
                          "ReSCAM+O selects by 'eq16' (I^O + I^R) or 'plugin'")
@@ -260,6 +271,21 @@ def list_scores(result: Fit, ids: np.ndarray, selection: str = "eq16", vocabs=No
                       object_mutual_information(s["C_O"], s["z_O"], s["z"], s["phi_O"], ids[k]))
         scores.append(score)
     return scores
+
+
+def select_list(result: Fit, ids: np.ndarray, vocabs, scores, selection: str = "eq16",
+                objects: bool = False) -> tuple[int, list[float] | None]:
+    """The selected list: the largest score, or with ``"consensus"`` the list whose scenes' location
+    (and with ReSCAM+O object) words agree most with the other lists', ``scores`` breaking ties.
+    Returns the index and, for ``"consensus"``, every list's agreement."""
+    if selection != "consensus" or ids.shape[0] == 1:
+        return int(np.argmax(scores)), None
+    K = ids.shape[0]
+    word_sets = [[scene_location_words(result, k, ids, vocabs[k]) for k in range(K)]]
+    if objects:
+        word_sets.append([scene_location_words(result, k, ids, vocabs[k], "z_O") for k in range(K)])
+    agreement = consensus_scores(*word_sets)
+    return select_by_consensus(agreement, scores), [float(a) for a in agreement]
 
 
 def scene_location_words(result: Fit, k: int, ids: np.ndarray, vocab, site: str = "z") -> list[str]:
@@ -286,7 +312,8 @@ def update_lm(sentences, location_words, cfg: RescamConfig, method: Method, obje
 
 
 # --------------------------------------------------------------------------------- the loop
-def _iteration_record(g, result, scores, k, vocab, lists, loc_words, obj_words, arrays, cfg, seconds):
+def _iteration_record(g, result, scores, k, vocab, lists, loc_words, obj_words, arrays, cfg, seconds,
+                      agreement=None):
     from rescam.evaluation.metrics import adjusted_rand
 
     s, _ = draws(result, k)
@@ -299,7 +326,7 @@ def _iteration_record(g, result, scores, k, vocab, lists, loc_words, obj_words, 
         concept_words=list(est.location_words),
         concept_angles_deg=[float(np.degrees(a) % 360) for a in est.nu],
         n_concepts=est.n_concepts, ari=None if ari is None else float(ari),
-        sentences=[list(u) for u in lists.words[k]], seconds=seconds)
+        sentences=[list(u) for u in lists.words[k]], seconds=seconds, consensus=agreement)
 
 
 def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method = "rescam", *,
@@ -345,14 +372,14 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
             result = learn_concepts(arrays, cfg, ids, mask, vocabs, seed=seed + g, model=method.model)
         with timer("mi_lm"):             # (iii) + (iv)
             scores = list_scores(result, ids, cfg.iterative.selection, vocabs)
-            k = int(np.argmax(scores))
+            k, agreement = select_list(result, ids, vocabs, scores, cfg.iterative.selection, method.objects)
             if on_lists is not None:
                 on_lists(g, result, ids, vocabs, scores, k)
             loc_words = scene_location_words(result, k, ids, vocabs[k])
             obj_words = scene_location_words(result, k, ids, vocabs[k], "z_O") if method.objects else None
             lm, lexicon_words = update_lm(lists.words[k], loc_words, cfg, method, obj_words)
             record = _iteration_record(g, result, scores, k, vocabs[k], lists, loc_words, obj_words, arrays, cfg,
-                                       timer.take())
+                                       timer.take(), agreement)
         history.append(record)
         if on_iteration is not None:
             on_iteration(record)

@@ -300,8 +300,10 @@ class IterativeSettings(_Strict):
     vocab_bucket: Annotated[int, Field(ge=1)] = 64   # V padded up to a multiple (one compile per bucket)
     words_bucket: Annotated[int, Field(ge=1)] = 4    # T (words per utterance) padded likewise
     # step (iii)'s score of a list: "eq16" (the paper), or "types" / "plugin", two other readings
-    # of the mutual information (inference/mutual_information.py; ReSCAM only)
-    selection: Literal["eq16", "types", "plugin"] = "eq16"
+    # of the mutual information (inference/mutual_information.py; "types" ReSCAM only), or
+    # "consensus": the list whose location (and object) words agree most with the other lists',
+    # eq. (16) breaking ties (inference/consensus.py); none but "eq16" is in the paper
+    selection: Literal["eq16", "types", "plugin", "consensus"] = "eq16"
     # the final recognition (Fig. 4C) with the segmenter's channel (segmentation.channel_*): a lattice
     # spelling one close unit from a widespread word of the selected list may be read as that word
     # (rescam.lexicon.channel.pronunciation_variants; not in the paper, off by default)

@@ -112,6 +112,14 @@ _CRP01 = {"partition": {"family": "crp", "alpha": 0.1}}
                                             "long": _LONG, "plugin_long": {"iterative": {"selection": "plugin"}, **_LONG},
                                             "crp01_eq16": {"priors": _CRP01},
                                             "crp01_plugin": {"priors": _CRP01, "iterative": {"selection": "plugin"}}}),
+    ("experiment1", "experiment1_consensus", {"ch002_del05_lm2_crp01_final_spread_consensus": {
+        "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5}, "recognition": {"lm_scale": 2.0},
+        "priors": _CRP01, "iterative": {"final_channel": True, "selection": "consensus"},
+        "inference": {"init_partition": "spread"}}}),
+    ("experiment2", "experiment2_consensus", {"ch002_del05_two4_lm2_crp01_final_spread_consensus": {
+        "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5, "channel_two_edit_units": 4},
+        "recognition": {"lm_scale": 2.0}, "priors": _CRP01,
+        "iterative": {"final_channel": True, "selection": "consensus"}, "inference": {"init_partition": "spread"}}}),
 ])
 def test_comparisons_are_paired_with_the_grid(grid_name, name, changed):
     """The comparison configs' rows are read against their grid's own rows (docs/rescam_o.md,

@@ -220,3 +220,36 @@ def test_plugin_selection_with_rescam_o_adds_the_object_words(scenes):
         assert scores == pytest.approx([r + o for r, o in halves], rel=1e-12)
         assert any(o > 0 for _, o in halves)                 # the object half is there, not zero
         assert k == it.selected == int(np.argmax(scores))
+
+
+@pytest.mark.parametrize("method", ["rescam", "rescam+o"])
+def test_consensus_selection_picks_the_list_closest_to_the_others(scenes, method):
+    """iterative.selection = "consensus": the recorded scores stay eq. (16)'s (I^O + I^R), the
+    agreement of every list is recorded, and the selected list is the one whose scenes' location
+    (with ReSCAM+O also object) words agree most with the other lists', recomputed here by hand."""
+    from rescam.inference.iterative import scene_location_words
+
+    cfg = load_config(overrides={**SMALL, "iterative": {**SMALL["iterative"], "selection": "consensus"}})
+    data = scenes if method == "rescam" else simulate_experiment2(2, seed=5, per_concept=4)
+    seen = []
+
+    def on_lists(g, fit, ids, vocabs, scores, k):
+        K = ids.shape[0]
+        sites = ["z"] + (["z_O"] if method == "rescam+o" else [])
+        words = {site: [scene_location_words(fit, j, ids, vocabs[j], site) for j in range(K)] for site in sites}
+        agree = np.zeros(K)
+        for j in range(K):
+            for site in sites:
+                agree[j] += np.mean([np.mean([a == b for a, b in zip(words[site][j], words[site][i])])
+                                     for i in range(K) if i != j]) / len(sites)
+        best = np.flatnonzero(np.isclose(agree, agree.max()))
+        seen.append((list(scores), list_scores(fit, ids, "eq16", vocabs), k, agree,
+                     int(best[np.argmax(np.asarray(scores)[best])])))
+
+    run = run_algorithm1(data, cfg, method, seed=3, on_lists=on_lists)
+    assert len(seen) == len(run.iterations) == 2
+    for (scores, eq16, k, agree, expected), it in zip(seen, run.iterations):
+        assert scores == eq16 == it.mutual_information
+        assert k == it.selected == expected
+        assert it.consensus == pytest.approx(agree.tolist(), abs=1e-12)
+        assert it.summary()["consensus"] == it.consensus
