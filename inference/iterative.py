@@ -19,6 +19,9 @@ the transcripts.  ReSCAM+O (section 4.3) is ReSCAM with a third switch, ``object
 learning with the ReSCAM+O model, selection by I^O + I^R, and the object words of the selected
 list in a class of their own.  G, K, the n-gram length, burn-in and iterations come from the config
 (``[iterative]``, ``segmentation.lists``, ``recognition.lm_order``, ``inference``).
+``iterative.selection`` changes how step (iii) picks the list (:func:`select_list`): other readings
+of the mutual information, or the list closest to the others (``rescam.inference.consensus``);
+none but eq. (16) is the paper's.
 """
 
 from __future__ import annotations
