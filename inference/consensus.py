@@ -9,13 +9,22 @@ recognition variants ('hida' of 'hidari', 'hidadi') is more concentrated than th
 draw closest to all the others: the minimum-Bayes-risk choice among the K draws under the loss
 "fraction of scenes whose location word differs", with the draws weighted equally,
 
-    A_k = 1/(K-1) sum_{j != k} 1/N sum_n [ w^k_n == w^j_n ],      k* = argmax_k A_k,
+    A_k = 1/K sum_j 1/N sum_n [ w^k_n == w^j_n ],      k* = argmax_k A_k,
 
 where ``w^k_n`` is the location word of scene n in list k (the posterior mode of w_{n z_n} over
 that list's concept-learning draws, compared as spellings since each list has its own
 vocabulary).  With ReSCAM+O the object words count too: the agreement is the mean of the two
-per-scene rates.  Ties (lists that agree on every scene's words) are broken by the list's eq. (16)
-score (I^O + I^R with ReSCAM+O), so among lists with the same words the paper's criterion decides.
+per-scene rates.  The sum runs over all K lists, list k included (its own term is 1), so two
+lists with the same words on every scene get the same A_k; such ties are broken by the list's
+eq. (16) score (I^O + I^R with ReSCAM+O), so among lists with the same words the paper's
+criterion decides.  (Leaving list k's own term out gives (K A_k - 1) / (K - 1), the same order.)
+
+``iterative.consensus_weight = lam > 0`` weighs the lists by their eq. (16) scores I_j,
+
+    A_k = sum_j p_j 1/N sum_n [ w^k_n == w^j_n ],      p_j = exp(lam I_j) / sum_i exp(lam I_i),
+
+the expected agreement under p; lam = 0 is the equal-weight rule above, and a large lam
+approaches eq. (16)'s own choice.
 """
 
 from __future__ import annotations
@@ -44,16 +53,25 @@ def agreement_matrix(words: Sequence[Sequence[str]]) -> np.ndarray:
     return (table[:, None, :] == table[None, :, :]).mean(axis=2)
 
 
-def consensus_scores(*word_sets: Sequence[Sequence[str]]) -> np.ndarray:
-    """A_k of the module docstring for each list: the mean agreement with the other lists,
-    averaged over the word sets given (location words; with ReSCAM+O also object words)."""
+def consensus_scores(*word_sets: Sequence[Sequence[str]], scores: Sequence[float] | None = None,
+                     weight: float = 0.0) -> np.ndarray:
+    """A_k of the module docstring for each list: the expected agreement with the K lists (itself
+    included), averaged over the word sets given (location words; with ReSCAM+O also object
+    words), the lists weighed equally or, with ``weight`` > 0, in proportion to exp(weight x
+    ``scores``)."""
     if not word_sets:
         raise ValueError("consensus: no word sets given")
     A = np.mean([agreement_matrix(w) for w in word_sets], axis=0)
     K = A.shape[0]
-    if K == 1:
-        return np.ones(1)
-    return (A.sum(axis=1) - np.diag(A)) / (K - 1)
+    if weight < 0 or not np.isfinite(weight):
+        raise ValueError(f"consensus: the weight must be finite and >= 0, got {weight}")
+    logp = np.zeros(K)
+    if weight > 0:
+        if scores is None or len(scores) != K:
+            raise ValueError(f"consensus: a weight needs one score per list ({K})")
+        logp = weight * np.asarray(scores, float)
+    p = np.exp(logp - logp.max())
+    return A @ (p / p.sum())
 
 
 def select_by_consensus(agreement: np.ndarray, scores: Sequence[float], tol: float = 1e-12) -> int:

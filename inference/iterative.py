@@ -277,9 +277,10 @@ def list_scores(result: Fit, ids: np.ndarray, selection: str = "eq16", vocabs=No
 
 
 def select_list(result: Fit, ids: np.ndarray, vocabs, scores, selection: str = "eq16",
-                objects: bool = False) -> tuple[int, list[float] | None]:
+                objects: bool = False, weight: float = 0.0) -> tuple[int, list[float] | None]:
     """The selected list: the largest score, or with ``"consensus"`` the list whose scenes' location
-    (and with ReSCAM+O object) words agree most with the other lists', ``scores`` breaking ties.
+    (and with ReSCAM+O object) words agree most with the other lists' (weighed by exp(``weight`` x
+    score), equally at 0), ``scores`` breaking ties.
     Returns the index and, for ``"consensus"``, every list's agreement."""
     if selection != "consensus" or ids.shape[0] == 1:
         return int(np.argmax(scores)), None
@@ -287,7 +288,7 @@ def select_list(result: Fit, ids: np.ndarray, vocabs, scores, selection: str = "
     word_sets = [[scene_location_words(result, k, ids, vocabs[k]) for k in range(K)]]
     if objects:
         word_sets.append([scene_location_words(result, k, ids, vocabs[k], "z_O") for k in range(K)])
-    agreement = consensus_scores(*word_sets)
+    agreement = consensus_scores(*word_sets, scores=scores, weight=weight)
     return select_by_consensus(agreement, scores), [float(a) for a in agreement]
 
 
@@ -375,7 +376,8 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
             result = learn_concepts(arrays, cfg, ids, mask, vocabs, seed=seed + g, model=method.model)
         with timer("mi_lm"):             # (iii) + (iv)
             scores = list_scores(result, ids, cfg.iterative.selection, vocabs)
-            k, agreement = select_list(result, ids, vocabs, scores, cfg.iterative.selection, method.objects)
+            k, agreement = select_list(result, ids, vocabs, scores, cfg.iterative.selection, method.objects,
+                                       cfg.iterative.consensus_weight)
             if on_lists is not None:
                 on_lists(g, result, ids, vocabs, scores, k)
             loc_words = scene_location_words(result, k, ids, vocabs[k])

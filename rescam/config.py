@@ -304,6 +304,9 @@ class IterativeSettings(_Strict):
     # "consensus": the list whose location (and object) words agree most with the other lists',
     # eq. (16) breaking ties (inference/consensus.py); none but "eq16" is in the paper
     selection: Literal["eq16", "types", "plugin", "consensus"] = "eq16"
+    # "consensus" only: list j's weight in the agreement is proportional to exp(consensus_weight x
+    # its eq. 16 score) (nats per nat); 0 weighs the lists equally
+    consensus_weight: NonNegFloat = 0.0
     # the final recognition (Fig. 4C) with the segmenter's channel (segmentation.channel_*): a lattice
     # spelling one close unit from a widespread word of the selected list may be read as that word
     # (rescam.lexicon.channel.pronunciation_variants; not in the paper, off by default)
@@ -324,6 +327,9 @@ class RescamConfig(_Strict):
     def _final_channel_weight(self) -> "RescamConfig":
         if self.iterative.final_channel and self.segmentation.channel_eps == 0:
             raise ValueError("iterative.final_channel needs the channel's weight, segmentation.channel_eps > 0")
+        if self.iterative.consensus_weight > 0 and self.iterative.selection != "consensus":
+            raise ValueError("iterative.consensus_weight needs iterative.selection = 'consensus', got "
+                             f"{self.iterative.selection!r}")
         if self.segmentation.channel_two_edit_units == 1:
             raise ValueError("segmentation.channel_two_edit_units: 0 (off) or at least 2 units, got 1")
         for key in ("channel_deletion_share", "channel_two_edit_units"):

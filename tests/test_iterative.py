@@ -222,14 +222,16 @@ def test_plugin_selection_with_rescam_o_adds_the_object_words(scenes):
         assert k == it.selected == int(np.argmax(scores))
 
 
-@pytest.mark.parametrize("method", ["rescam", "rescam+o"])
-def test_consensus_selection_picks_the_list_closest_to_the_others(scenes, method):
+@pytest.mark.parametrize("method, weight", [("rescam", 0.0), ("rescam+o", 0.0), ("rescam", 1.0)])
+def test_consensus_selection_picks_the_list_closest_to_the_others(scenes, method, weight):
     """iterative.selection = "consensus": the recorded scores stay eq. (16)'s (I^O + I^R), the
     agreement of every list is recorded, and the selected list is the one whose scenes' location
-    (with ReSCAM+O also object) words agree most with the other lists', recomputed here by hand."""
+    (with ReSCAM+O also object) words agree most with the lists', weighed equally or by
+    exp(consensus_weight x eq. 16), recomputed here by hand."""
     from rescam.inference.iterative import scene_location_words
 
-    cfg = load_config(overrides={**SMALL, "iterative": {**SMALL["iterative"], "selection": "consensus"}})
+    cfg = load_config(overrides={**SMALL, "iterative": {**SMALL["iterative"], "selection": "consensus",
+                                                       "consensus_weight": weight}})
     data = scenes if method == "rescam" else simulate_experiment2(2, seed=5, per_concept=4)
     seen = []
 
@@ -237,11 +239,13 @@ def test_consensus_selection_picks_the_list_closest_to_the_others(scenes, method
         K = ids.shape[0]
         sites = ["z"] + (["z_O"] if method == "rescam+o" else [])
         words = {site: [scene_location_words(fit, j, ids, vocabs[j], site) for j in range(K)] for site in sites}
+        p = np.exp(weight * (np.asarray(scores) - max(scores)))
+        p /= p.sum()
         agree = np.zeros(K)
         for j in range(K):
             for site in sites:
-                agree[j] += np.mean([np.mean([a == b for a, b in zip(words[site][j], words[site][i])])
-                                     for i in range(K) if i != j]) / len(sites)
+                agree[j] += sum(p[i] * np.mean([a == b for a, b in zip(words[site][j], words[site][i])])
+                                for i in range(K)) / len(sites)
         best = np.flatnonzero(np.isclose(agree, agree.max()))
         seen.append((list(scores), list_scores(fit, ids, "eq16", vocabs), k, agree,
                      int(best[np.argmax(np.asarray(scores)[best])])))
