@@ -255,5 +255,6 @@ def test_consensus_selection_picks_the_list_closest_to_the_others(scenes, method
     for (scores, eq16, k, agree, expected), it in zip(seen, run.iterations):
         assert scores == eq16 == it.mutual_information
         assert k == it.selected == expected
+        # the same sums of at most K = 3 shares in another order: only float rounding (~1e-16) differs
         assert it.consensus == pytest.approx(agree.tolist(), abs=1e-12)
         assert it.summary()["consensus"] == it.consensus
