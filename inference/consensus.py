@@ -76,9 +76,9 @@ def consensus_scores(*word_sets: Sequence[Sequence[str]], scores: Sequence[float
 
 def select_by_consensus(agreement: np.ndarray, scores: Sequence[float], tol: float = 1e-12) -> int:
     """The list with the largest agreement; among lists tied within ``tol``, the one with the
-    largest ``scores`` (eq. 16).  Agreements are sums of K shares of N scenes, so two real
-    differences are at least about 1 / (K N) apart; ``tol`` only absorbs float rounding between
-    lists whose sums run in another order."""
+    largest ``scores`` (eq. 16).  With equal weights the agreements are multiples of 1 / (K N),
+    so ``tol`` only absorbs float rounding between lists whose sums run in another order; with
+    weights two lists closer than ``tol`` also count as tied."""
     agreement, scores = np.asarray(agreement, float), np.asarray(scores, float)
     if agreement.shape != scores.shape:
         raise ValueError(f"consensus: {agreement.shape[0]} agreements for {scores.shape[0]} scores")
