@@ -33,6 +33,7 @@ from rescam.lexicon import ffbs, pitman_yor
 from rescam.lexicon.channel import ChannelSettings, add_channel, channel_closeness, single_phoneme_units
 from rescam.lexicon.lattice import Lattice
 from rescam.lexicon.segments import CorpusSegments, Vocabulary, corpus_segments, text_lattice
+from rescam.lexicon.block_moves import block_move_sweep
 from rescam.lexicon.type_moves import type_move_sweep
 
 
@@ -56,6 +57,7 @@ class SegmenterSettings:
     length_prior: tuple[float, float] = (50.0, 10.0)   # Gamma(shape, rate) of that mean
     eos_base: float = 0.1           # G0(EOS)
     type_moves: int = 20            # split/merge proposals after each sweep (lexicon/type_moves.py)
+    block_moves: int = 0            # block moves over mixed sites after them (lexicon/block_moves.py; off)
     channel: ChannelSettings = ChannelSettings()   # intended words one unit from a spelling (channel.py; off)
 
     def __post_init__(self) -> None:
@@ -67,6 +69,7 @@ class SegmenterSettings:
             "eos_base": 0.0 < self.eos_base < 1.0,
             "discount_prior": min(self.discount_prior) > 0, "strength_prior": min(self.strength_prior) > 0,
             "length_prior": min(self.length_prior) > 0, "type_moves": self.type_moves >= 0,
+            "block_moves": self.block_moves >= 0,
         }
         for name, ok in checks.items():
             if not ok:
@@ -182,10 +185,12 @@ class Segmenter:
 
     def _ensure_capacity(self, ch: _Chain) -> None:
         """Room for one more sweep: bigram entries are never freed (ids stay valid), so a sweep
-        may add up to one entry per token, plus as many again for the type moves."""
+        may add up to one entry per token, plus as many again for each type move and twice as
+        many for each block move (two passes)."""
         w_off, w_units = self.vocab.arrays()
+        moves = self.settings.type_moves + 2 * self.settings.block_moves
         ch.state = pitman_yor.grow(ch.state, w_off, w_units, min_free_tables=4 * self._bound + 16,
-                                   min_free_entries=2 * self._bound * (1 + self.settings.type_moves))
+                                   min_free_entries=2 * self._bound * (1 + moves))
 
     # ------------------------------------------------------------------ sampling
     def _temperature(self, sweep: int) -> float:
@@ -236,6 +241,11 @@ class Segmenter:
             type_move_sweep(ch.state, c, ch.path_seg, ch.path_words, ch.path_len,
                             n_proposals=self.settings.type_moves, max_units=self.settings.max_units,
                             inv_temp=inv_temp)
+        if self.settings.block_moves > 0:
+            # w against w1 w2 where both stand (mixed states the type moves cannot leave)
+            block_move_sweep(ch.state, c, ch.path_seg, ch.path_words, ch.path_len,
+                             n_proposals=self.settings.block_moves, max_units=self.settings.max_units,
+                             inv_temp=inv_temp)
         if self.settings.resample_hyper:
             s = self.settings
             prior = np.array([*s.discount_prior, *s.strength_prior], np.float64)

@@ -271,6 +271,9 @@ class SegmentationSettings(_Strict):
     length_rate: PosFloat = 10.0
     eos_base: Annotated[float, Field(gt=0, lt=1)] = 0.1
     type_moves: Annotated[int, Field(ge=0)] = 20           # split/merge proposals per sweep (0: off)
+    # block moves over mixed sites, w against w1 w2 wherever either stands (lexicon/block_moves.py;
+    # not in the paper, off by default): proposals per sweep
+    block_moves: Annotated[int, Field(ge=0)] = 0
     # The substitution channel (rescam.lexicon.channel; not in the paper, off by default): a segment may
     # stand for a word one unit away that the corpus says elsewhere, at weight channel_eps.
     channel_eps: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = 0.0
