@@ -50,6 +50,8 @@ Example::
     >>> seg = Segmenter(("wa", "ma", "e"), SegmenterSettings(sweeps=3, block_moves=5), n_chains=1, seed=0)
     >>> seg.set_text([("wa", "ma", "e")] * 3)
     >>> _ = seg.run()
+    >>> [len(utterance) >= 1 for utterance in seg.lists().words[0]]
+    [True, True, True]
 """
 
 from __future__ import annotations

@@ -137,3 +137,10 @@ def test_negative_block_moves_is_an_error():
         SegmenterSettings(block_moves=-1)
     with pytest.raises(ConfigError, match="block_moves"):
         load_config(None, {"segmentation.block_moves": -1})
+
+
+def test_module_example_runs():
+    import doctest
+
+    result = doctest.testmod(bm)
+    assert result.attempted >= 4 and result.failed == 0
