@@ -62,7 +62,7 @@ from numba import njit
 from rescam.lexicon.ffbs import _sample_log, add_path, remove_path
 from rescam.lexicon.pitman_yor import BOS, EOS, add_bigram
 from rescam.lexicon.type_moves import ACCEPTED, NOT_PROPOSED, REJECTED, _logp, _merge_segment, _spells_concat, \
-    _spells_part, _split_options, _wlen
+    _spells_part, _split_options, _wlen, commit_paths, metropolis_accept
 
 MERGED_SITE, PAIR_SITE = 0, 1     # a site's form in the current state: one token of w, or w1 w2
 
@@ -309,13 +309,9 @@ def block_move(st, w, j, seg_off, node_off, seg_start, seg_end, seg_word, seg_ac
     log_acc = inv_temp * (lp_y - lp_x + ac_y - ac_x) + lq_rev - lq_fwd + l_sel
     info[0], info[1], info[2], info[3], info[4], info[5] = lp_y - lp_x, ac_y - ac_x, lq_rev - lq_fwd, l_sel, \
         log_acc, n_sites
-    if force or log_acc >= 0.0 or np.random.random() < np.exp(log_acc):
-        for q in range(n_sites):
-            n = site_utt[q]
-            for i in range(new_len[n]):
-                path_seg[n, i] = new_seg[n, i]
-                path_words[n, i] = new_words[n, i]
-            path_len[n] = new_len[n]
+    if metropolis_accept(log_acc, force):
+        # site_utt repeats an utterance once per site: copying it again changes nothing
+        commit_paths(site_utt, n_sites, path_seg, path_words, path_len, new_seg, new_words, new_len)
         return ACCEPTED
     _remove_utterances(st, site_utt, n_sites, new_words, new_len)
     _add_utterances(st, site_utt, n_sites, path_words, path_len)

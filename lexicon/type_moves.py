@@ -279,6 +279,23 @@ def _has_word(path_words, path_len, n, w):
 
 # ---------------------------------------------------------------------------- acceptance
 @njit(cache=True)
+def metropolis_accept(log_acc, force):
+    """The Metropolis test (a uniform is drawn only when log_acc < 0); ``force`` always accepts."""
+    return force or log_acc >= 0.0 or np.random.random() < np.exp(log_acc)
+
+
+@njit(cache=True)
+def commit_paths(aff, n_aff, path_seg, path_words, path_len, new_seg, new_words, new_len):
+    """Copy the proposed paths of utterances aff[:n_aff] over the current ones."""
+    for q in range(n_aff):
+        n = aff[q]
+        for i in range(new_len[n]):
+            path_seg[n, i] = new_seg[n, i]
+            path_words[n, i] = new_words[n, i]
+        path_len[n] = new_len[n]
+
+
+@njit(cache=True)
 def _mh(st, aff, n_aff, path_seg, path_words, path_len, new_seg, new_words, new_len, tok, act, nact, slots,
         use_new, log_q, dac, rev_kind, rev_extra, inv_temp, force, info):
     """Accept or reject the proposal new_* of the utterances aff[:n_aff] (module docstring).
@@ -318,13 +335,8 @@ def _mh(st, aff, n_aff, path_seg, path_words, path_len, new_seg, new_words, new_
     info[1] = dac
     info[2] = log_q
     info[3] = log_acc
-    if force or log_acc >= 0.0 or np.random.random() < np.exp(log_acc):
-        for q in range(n_aff):
-            n = aff[q]
-            for i in range(new_len[n]):
-                path_seg[n, i] = new_seg[n, i]
-                path_words[n, i] = new_words[n, i]
-            path_len[n] = new_len[n]
+    if metropolis_accept(log_acc, force):
+        commit_paths(aff, n_aff, path_seg, path_words, path_len, new_seg, new_words, new_len)
         return ACCEPTED
     for q in range(n_aff - 1, -1, -1):
         n = aff[q]
