@@ -1,0 +1,215 @@
+"""Does the segmentation model prefer a long word cut in two, or do the chains fail to find it whole?
+
+Open question of docs/rescam_o.md and docs/algorithm1.md: the segmenter returns 'paso koN' for
+'pasokoN' and 'hida ri' for 'hidari' even with block moves. Either the model (the HPY bigram with
+its spelling model, times the lattice's acoustic scores) gives the cut state more probability, or
+the sampler does not reach the whole-word state. This script compares the two directly.
+
+For each data seed: simulate the scenes (Experiment I or II, J = 3), segment the first
+iteration's lattices as Algorithm 1 does (``segment_scenes``, the default settings plus any
+``--set``), and for every chain's final state and every true word w of at least two units, at
+every cut point j, find the *sites* of (w, j) (``block_moves.find_sites``: tokens of w that the
+lattice can cut after unit j, and adjacent pairs w1 w2 that the lattice can join into w). Three
+states that differ only at the sites are scored:
+
+- ``x``: the chain's state;
+- ``whole``: every site as one token of w (over the same lattice span);
+- ``cut``: every site as w1 w2 (through the split node of highest acoustic score).
+
+``x`` is scored twice with fresh orders: ``estimate sd`` is the root mean square of the two
+scores' difference over sqrt(2), the Monte-Carlo error of one score.
+
+The score is log p(words) + acoustic score, p(words) the HPY bigram's probability of the whole
+corpus at the chain's hyperparameters: the chain rule with seatings drawn as the words are added,
+an unbiased estimate of the probability (sequential importance sampling with the predictive as
+proposal), averaged over ``--repeats`` random orders in probability space (log-mean-exp).
+
+Prints one Markdown row per (seed, chain, word, cut) with sites, and a summary per word: in how
+many chains ``whole`` scores above ``cut``, and the mean difference (nats).
+
+    .venv/bin/python experiments/fragment_posterior.py --experiment 2 --seeds 900 --lists 4
+    .venv/bin/python experiments/fragment_posterior.py --experiment 2 --seeds 900 --set channel_eps=0.02
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections import defaultdict
+
+import numpy as np
+from scipy.special import logsumexp
+
+from rescam.config import load_config
+from rescam.lexicon.block_moves import MERGED_SITE, PAIR_SITE, find_sites
+from rescam.lexicon.ffbs import add_path, remove_path
+from rescam.lexicon.pipeline import segment_scenes
+from rescam.lexicon.pitman_yor import grow, seed_numba
+from rescam.lexicon.type_moves import _add_measure, _split_options
+from rescam.scenes.simulate import TABLE11_OBJECT_WORDS, simulate_experiment1, simulate_experiment2
+
+LOCATION = ("mae", "ushiro", "migi", "hidari")
+
+
+def corpus_log_prob(st, held, held_lens, words, lens, rng, repeats: int) -> float:
+    """log p(all utterances' words) under the HPY bigram, estimated by the chain rule over random
+    orders.  ``st`` holds the words ``held`` on entry and on return."""
+    N = len(lens)
+    for n in range(N):
+        remove_path(st, held[n], held_lens[n])
+    draws = []
+    for _ in range(repeats):
+        order = rng.permutation(N)
+        draws.append(sum(_add_measure(st, words[n], lens[n]) for n in order))
+        for n in order[::-1]:
+            remove_path(st, words[n], lens[n])
+    for n in range(N):
+        add_path(st, held[n], held_lens[n])
+    return float(logsumexp(draws) - np.log(repeats))
+
+
+def _scratch(c, path_seg):
+    N, T = path_seg.shape
+    sites = N * T
+    n_opt = max(int(np.max(np.diff(c.out_ptr))), 1) + 1
+    return ([np.zeros(sites, np.int64) for _ in range(4)], np.zeros(n_opt, np.int64), np.zeros(n_opt, np.int64))
+
+
+def states_at_sites(st, c, ch, w, j):
+    """(sites, already whole, [(segs, words, lens) of x, whole, cut]) or None without sites."""
+    (s_utt, s_pos, s_kind, s_seg), opt1, opt2 = _scratch(c, ch.path_seg)
+    k = find_sites(st, w, j, c.seg_off, c.node_off, c.seg_start, c.seg_end, c.seg_word, c.out_ptr, ch.path_seg,
+                   ch.path_words, ch.path_len, s_utt, s_pos, s_kind, s_seg, opt1, opt2)
+    if k == 0:
+        return None
+    at = {(int(s_utt[q]), int(s_pos[q])): (int(s_kind[q]), int(s_seg[q])) for q in range(k)}
+    N = len(ch.path_len)
+    T = ch.path_seg.shape[1] * 2
+    out = []
+    for form in ("x", "whole", "cut"):
+        segs = np.zeros((N, T), np.int64)
+        for n in range(N):
+            row, i = [], 0
+            while i < ch.path_len[n]:
+                site = at.get((n, i))
+                if site is None or form == "x":
+                    row.append(int(ch.path_seg[n, i]))
+                    i += 1
+                    continue
+                kind, g = site
+                if form == "whole":
+                    row.append(g)
+                else:
+                    m = _split_options(st, n, g, j, c.seg_off, c.node_off, c.seg_start, c.seg_end, c.seg_word,
+                                       c.out_ptr, opt1, opt2)
+                    best = max(range(m), key=lambda r: c.seg_ac[opt1[r]] + c.seg_ac[opt2[r]])
+                    row += [int(opt1[best]), int(opt2[best])]
+                i += 1 if kind == MERGED_SITE else 2
+            segs[n, :len(row)] = row
+        lens = np.array([_row_len(ch, n, at, form) for n in range(N)], np.int64)
+        out.append((segs, c.seg_word[segs], lens))
+    whole_now = int(np.sum(s_kind[:k] == MERGED_SITE))
+    return k, whole_now, out
+
+
+def _row_len(ch, n, at, form):
+    """Tokens of utterance n in the given form."""
+    L, i, m = int(ch.path_len[n]), 0, 0
+    while i < L:
+        site = at.get((n, i))
+        if site is None or form == "x":
+            m, i = m + 1, i + 1
+            continue
+        kind = site[0]
+        m += 1 if form == "whole" else 2
+        i += 1 if kind == MERGED_SITE else 2
+    return m
+
+
+def score(seg, ch, state, rng, repeats):
+    """log p(words) + acoustic score of one state of chain ``ch``.  Bigram entries are never freed
+    (``pitman_yor.grow``), so the state gets room for every add of the repeats first."""
+    segs, words, lens = state
+    w_off, w_units = seg.vocab.arrays()
+    room = (repeats + 2) * (int(np.sum(lens)) + len(lens)) + 16
+    ch.state = grow(ch.state, w_off, w_units, min_free_tables=room, min_free_entries=2 * room)
+    ac = float(sum(np.sum(seg.corpus.seg_ac[segs[n, :lens[n]]]) for n in range(len(lens))))
+    return corpus_log_prob(ch.state, ch.path_words, ch.path_len, words, lens, rng, repeats) + ac
+
+
+def run(experiment: int, seeds, overrides: dict, lists: int, repeats: int, words=None):
+    simulate = simulate_experiment2 if experiment == 2 else simulate_experiment1
+    targets = words or (LOCATION + (TABLE11_OBJECT_WORDS if experiment == 2 else ()))
+    cfg = load_config(None, {f"segmentation.{k}": v for k, v in overrides.items()})
+    rows = []
+    for seed in seeds:
+        scenes = simulate(3, seed)
+        _, seg = segment_scenes(scenes, cfg, seed=seed, lists=lists)
+        c = seg.corpus
+        spelled = defaultdict(list)        # one spelling, several unit sequences ('hi da ri', 'h i da ri')
+        for w in range(2, len(seg.vocab)):
+            spelled[seg.vocab.spell(w)].append(w)
+        rng = np.random.default_rng(seed)
+        seed_numba(seed)
+        for k, ch in enumerate(seg.chains):
+            for word in targets:
+                for w, j in ((w, j) for w in spelled.get(word, ()) for j in range(1, len(seg.vocab.words[w]))):
+                    found = states_at_sites(ch.state, c, ch, w, j)
+                    if found is None:
+                        continue
+                    n_sites, whole_now, states = found
+                    lp = [score(seg, ch, s, rng, repeats) for s in states + [states[0]]]
+                    units = [seg.vocab.units[u] for u in seg.vocab.words[w]]
+                    cut_word = f"{''.join(units[:j])} {''.join(units[j:])}"
+                    rows.append(dict(seed=seed, chain=k, word=word, cut=cut_word, sites=n_sites,
+                                     whole_now=whole_now, whole_minus_x=lp[1] - lp[0], cut_minus_x=lp[2] - lp[0],
+                                     whole_minus_cut=lp[1] - lp[2], x_again_minus_x=lp[3] - lp[0]))
+    return rows
+
+
+def summary(rows) -> str:
+    by = defaultdict(list)
+    for r in rows:
+        by[(r["word"], r["cut"])].append(r)
+    out = ["| word | cut | chains | sites (mean) | whole now (mean) | whole > cut | mean log p(whole) - log p(cut) | "
+           "whole > x | cut > x | estimate sd |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for (word, cut), rs in sorted(by.items()):
+        d = np.array([r["whole_minus_cut"] for r in rs])
+        out.append(f"| {word} | {cut} | {len(rs)} | {np.mean([r['sites'] for r in rs]):.1f} | "
+                   f"{np.mean([r['whole_now'] for r in rs]):.1f} | {int(np.sum(d > 0))}/{len(rs)} | {d.mean():+.1f} | "
+                   f"{sum(r['whole_minus_x'] > 0 for r in rs)}/{len(rs)} | {sum(r['cut_minus_x'] > 0 for r in rs)}/{len(rs)} | "
+                   f"{np.sqrt(np.mean([r['x_again_minus_x'] ** 2 for r in rs]) / 2):.1f} |")
+    return "\n".join(out)
+
+
+def _value(text: str):
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--experiment", type=int, choices=(1, 2), default=2)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[900])
+    ap.add_argument("--lists", type=int, default=4, help="segmenter chains per seed")
+    ap.add_argument("--repeats", type=int, default=20, help="random orders per score")
+    ap.add_argument("--words", nargs="*", default=None, help="true words to test (default: all)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--out", default=None, help="write the rows as JSON lines here")
+    args = ap.parse_args(argv)
+    overrides = dict(item.split("=", 1) for item in args.set)
+    overrides = {k: _value(v) for k, v in overrides.items()}
+    start = time.perf_counter()
+    rows = run(args.experiment, args.seeds, overrides, args.lists, args.repeats, args.words)
+    print(summary(rows))
+    print(f"\n{len(rows)} (seed, chain, word, cut) with sites; {time.perf_counter() - start:.0f} s")
+    if args.out:
+        with open(args.out, "w") as f:
+            f.writelines(json.dumps(r) + "\n" for r in rows)
+
+
+if __name__ == "__main__":
+    main()
