@@ -129,6 +129,11 @@ _CRP01 = {"partition": {"family": "crp", "alpha": 0.1}}
             "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5, "block_moves": 20},
             "recognition": {"lm_scale": 2.0}, "priors": _CRP01,
             "iterative": {"final_channel": True, "selection": "consensus"}, "inference": {"init_partition": "spread"}}}),
+    ("experiment1", "experiment1_block_beam", {
+        "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96": {
+            "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5, "block_moves": 20, "max_paths": 96},
+            "recognition": {"lm_scale": 2.0}, "priors": _CRP01,
+            "iterative": {"final_channel": True, "selection": "consensus"}, "inference": {"init_partition": "spread"}}}),
     ("experiment2", "experiment2_block", {"ch002_del05_two4_lm2_crp01_final_spread_consensus_block20": {
         "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5, "channel_two_edit_units": 4,
                          "block_moves": 20},
