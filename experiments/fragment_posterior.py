@@ -42,7 +42,8 @@ import numpy as np
 from scipy.special import logsumexp
 
 from rescam.config import load_config
-from rescam.lexicon.block_moves import MERGED_SITE, PAIR_SITE, find_sites
+from rescam.lexicon.block_moves import MERGED_SITE, find_sites
+from rescam.lexicon.block_moves import _scratch as block_scratch
 from rescam.lexicon.ffbs import add_path, remove_path
 from rescam.lexicon.pipeline import segment_scenes
 from rescam.lexicon.pitman_yor import grow, seed_numba
@@ -69,62 +70,44 @@ def corpus_log_prob(st, held, held_lens, words, lens, rng, repeats: int) -> floa
     return float(logsumexp(draws) - np.log(repeats))
 
 
-def _scratch(c, path_seg):
-    N, T = path_seg.shape
-    sites = N * T
-    n_opt = max(int(np.max(np.diff(c.out_ptr))), 1) + 1
-    return ([np.zeros(sites, np.int64) for _ in range(4)], np.zeros(n_opt, np.int64), np.zeros(n_opt, np.int64))
-
-
 def states_at_sites(st, c, ch, w, j):
     """(sites, already whole, [(segs, words, lens) of x, whole, cut]) or None without sites."""
-    (s_utt, s_pos, s_kind, s_seg), opt1, opt2 = _scratch(c, ch.path_seg)
+    _, _, _, s_utt, s_pos, s_kind, s_seg, opt1, opt2, _ = block_scratch(c, ch.path_seg)
     k = find_sites(st, w, j, c.seg_off, c.node_off, c.seg_start, c.seg_end, c.seg_word, c.out_ptr, ch.path_seg,
                    ch.path_words, ch.path_len, s_utt, s_pos, s_kind, s_seg, opt1, opt2)
     if k == 0:
         return None
     at = {(int(s_utt[q]), int(s_pos[q])): (int(s_kind[q]), int(s_seg[q])) for q in range(k)}
     N = len(ch.path_len)
-    T = ch.path_seg.shape[1] * 2
     out = []
     for form in ("x", "whole", "cut"):
-        segs = np.zeros((N, T), np.int64)
-        for n in range(N):
-            row, i = [], 0
-            while i < ch.path_len[n]:
-                site = at.get((n, i))
-                if site is None or form == "x":
-                    row.append(int(ch.path_seg[n, i]))
-                    i += 1
-                    continue
-                kind, g = site
-                if form == "whole":
-                    row.append(g)
-                else:
-                    m = _split_options(st, n, g, j, c.seg_off, c.node_off, c.seg_start, c.seg_end, c.seg_word,
-                                       c.out_ptr, opt1, opt2)
-                    best = max(range(m), key=lambda r: c.seg_ac[opt1[r]] + c.seg_ac[opt2[r]])
-                    row += [int(opt1[best]), int(opt2[best])]
-                i += 1 if kind == MERGED_SITE else 2
+        rows = [_form_row(st, c, ch, n, at, form, j, opt1, opt2) for n in range(N)]
+        segs = np.zeros((N, ch.path_seg.shape[1] * 2), np.int64)       # every site cut fits
+        for n, row in enumerate(rows):
             segs[n, :len(row)] = row
-        lens = np.array([_row_len(ch, n, at, form) for n in range(N)], np.int64)
-        out.append((segs, c.seg_word[segs], lens))
-    whole_now = int(np.sum(s_kind[:k] == MERGED_SITE))
-    return k, whole_now, out
+        out.append((segs, c.seg_word[segs], np.array([len(r) for r in rows], np.int64)))
+    return k, int(np.sum(s_kind[:k] == MERGED_SITE)), out
 
 
-def _row_len(ch, n, at, form):
-    """Tokens of utterance n in the given form."""
-    L, i, m = int(ch.path_len[n]), 0, 0
-    while i < L:
+def _form_row(st, c, ch, n, at, form, j, opt1, opt2) -> list[int]:
+    """Utterance n's segments with every site of ``at`` in ``form`` ("x": as the chain has it)."""
+    row, i = [], 0
+    while i < ch.path_len[n]:
         site = at.get((n, i))
         if site is None or form == "x":
-            m, i = m + 1, i + 1
+            row.append(int(ch.path_seg[n, i]))
+            i += 1
             continue
-        kind = site[0]
-        m += 1 if form == "whole" else 2
+        kind, g = site
+        if form == "whole":
+            row.append(g)
+        else:
+            m = _split_options(st, n, g, j, c.seg_off, c.node_off, c.seg_start, c.seg_end, c.seg_word,
+                               c.out_ptr, opt1, opt2)
+            best = max(range(m), key=lambda r: c.seg_ac[opt1[r]] + c.seg_ac[opt2[r]])
+            row += [int(opt1[best]), int(opt2[best])]
         i += 1 if kind == MERGED_SITE else 2
-    return m
+    return row
 
 
 def score(seg, ch, state, rng, repeats):
