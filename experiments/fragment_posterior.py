@@ -41,7 +41,7 @@ from collections import defaultdict
 import numpy as np
 from scipy.special import logsumexp
 
-from rescam.config import load_config
+from rescam.config import ConfigError, load_config, parse_settings
 from rescam.lexicon.block_moves import MERGED_SITE, find_sites
 from rescam.lexicon.block_moves import _scratch as block_scratch
 from rescam.lexicon.ffbs import add_path, remove_path
@@ -166,13 +166,6 @@ def summary(rows) -> str:
     return "\n".join(out)
 
 
-def _value(text: str):
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        return text
-
-
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--experiment", type=int, choices=(1, 2), default=2)
@@ -183,8 +176,10 @@ def main(argv=None) -> None:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--out", default=None, help="write the rows as JSON lines here")
     args = ap.parse_args(argv)
-    overrides = dict(item.split("=", 1) for item in args.set)
-    overrides = {k: _value(v) for k, v in overrides.items()}
+    try:
+        overrides = parse_settings(args.set)
+    except ConfigError as err:
+        ap.error(str(err))
     start = time.perf_counter()
     rows = run(args.experiment, args.seeds, overrides, args.lists, args.repeats, args.words)
     print(summary(rows))

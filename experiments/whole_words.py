@@ -21,13 +21,12 @@ Prints one Markdown table row per run (append with ``--out FILE``).
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 
-from rescam.config import load_config
+from rescam.config import ConfigError, load_config, parse_settings
 from rescam.lexicon.phonemes import romaji_to_phonemes
 from rescam.lexicon.pipeline import phoneme_lattices, segment_scenes
 from rescam.lexicon.recognizer import one_best
@@ -81,13 +80,6 @@ def run(experiment: int, seeds, overrides: dict) -> dict:
             "whole": {w: float(np.mean([r[w] for r in whole])) for w in words}, "glue": float(np.mean(glue))}
 
 
-def _value(text: str):
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        return text
-
-
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--experiment", type=int, choices=(1, 2), default=2)
@@ -96,12 +88,10 @@ def main(argv=None) -> None:
                     help="a segmentation setting (config section [segmentation]), e.g. length_mean=2.0")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
-    overrides = {}
-    for item in args.set:
-        if "=" not in item:
-            ap.error(f"--set: {item!r} is not KEY=VALUE")
-        key, value = item.split("=", 1)
-        overrides[key] = _value(value)
+    try:
+        overrides = parse_settings(args.set)
+    except ConfigError as err:
+        ap.error(str(err))
     start = time.perf_counter()
     res = run(args.experiment, args.seeds, overrides)
     label = ", ".join(f"{k} = {v}" for k, v in overrides.items()) or "defaults"

@@ -17,6 +17,7 @@ that names the offending key (``priors.kappa.family: unknown prior family 'foo' 
 
 from __future__ import annotations
 
+import json
 import math
 import tomllib
 from pathlib import Path
@@ -25,7 +26,7 @@ from typing import Annotated, Any, Literal, Union
 import numpyro.distributions as dist
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-__all__ = ["ConfigError", "RescamConfig", "load_config", "config_to_toml"]
+__all__ = ["ConfigError", "RescamConfig", "load_config", "config_to_toml", "parse_settings"]
 
 
 class ConfigError(ValueError):
@@ -374,6 +375,21 @@ def config_from_dict(data: dict, source: str = "config") -> RescamConfig:
         return RescamConfig.model_validate(data)
     except ValidationError as err:
         raise ConfigError(_format_error(err, source)) from None
+
+
+def parse_settings(items) -> dict:
+    """``KEY=VALUE`` strings (a script's ``--set``) as an overrides dict; VALUE is read as JSON
+    where it parses (``2.0``, ``true``, ``[1, 2]``) and kept as a string otherwise."""
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise ConfigError(f"--set: {item!r} is not KEY=VALUE")
+        key, text = item.split("=", 1)
+        try:
+            out[key] = json.loads(text)
+        except json.JSONDecodeError:
+            out[key] = text
+    return out
 
 
 def load_config(path: str | Path | None = None, overrides: dict | None = None) -> RescamConfig:
