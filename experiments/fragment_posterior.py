@@ -41,7 +41,7 @@ from collections import defaultdict
 import numpy as np
 from scipy.special import logsumexp
 
-from rescam.config import ConfigError, load_config, parse_settings
+from rescam.config import load_config, setting
 from rescam.lexicon.block_moves import MERGED_SITE, find_sites
 from rescam.lexicon.block_moves import _scratch as block_scratch
 from rescam.lexicon.ffbs import add_path, remove_path
@@ -173,13 +173,10 @@ def main(argv=None) -> None:
     ap.add_argument("--lists", type=int, default=4, help="segmenter chains per seed")
     ap.add_argument("--repeats", type=int, default=20, help="random orders per score")
     ap.add_argument("--words", nargs="*", default=None, help="true words to test (default: all)")
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--set", action="append", type=setting, default=[], metavar="KEY=VALUE")
     ap.add_argument("--out", default=None, help="write the rows as JSON lines here")
     args = ap.parse_args(argv)
-    try:
-        overrides = parse_settings(args.set)
-    except ConfigError as err:
-        ap.error(str(err))
+    overrides = dict(args.set)
     start = time.perf_counter()
     rows = run(args.experiment, args.seeds, overrides, args.lists, args.repeats, args.words)
     print(summary(rows))

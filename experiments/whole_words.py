@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rescam.config import ConfigError, load_config, parse_settings
+from rescam.config import load_config, setting
 from rescam.lexicon.phonemes import romaji_to_phonemes
 from rescam.lexicon.pipeline import phoneme_lattices, segment_scenes
 from rescam.lexicon.recognizer import one_best
@@ -84,14 +84,11 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--experiment", type=int, choices=(1, 2), default=2)
     ap.add_argument("--seeds", type=int, nargs="+", default=[900, 901])
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+    ap.add_argument("--set", action="append", type=setting, default=[], metavar="KEY=VALUE",
                     help="a segmentation setting (config section [segmentation]), e.g. length_mean=2.0")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
-    try:
-        overrides = parse_settings(args.set)
-    except ConfigError as err:
-        ap.error(str(err))
+    overrides = dict(args.set)
     start = time.perf_counter()
     res = run(args.experiment, args.seeds, overrides)
     label = ", ".join(f"{k} = {v}" for k, v in overrides.items()) or "defaults"

@@ -26,7 +26,7 @@ from typing import Annotated, Any, Literal, Union
 import numpyro.distributions as dist
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-__all__ = ["ConfigError", "RescamConfig", "load_config", "config_to_toml", "parse_settings"]
+__all__ = ["ConfigError", "RescamConfig", "load_config", "config_to_toml", "parse_settings", "setting"]
 
 
 class ConfigError(ValueError):
@@ -377,19 +377,21 @@ def config_from_dict(data: dict, source: str = "config") -> RescamConfig:
         raise ConfigError(_format_error(err, source)) from None
 
 
+def setting(item: str) -> tuple[str, Any]:
+    """One ``KEY=VALUE`` string (a script's ``--set``; usable as an argparse ``type``) as (key,
+    value); VALUE is read as JSON where it parses (``2.0``, ``true``, ``[1, 2]``), else kept as text."""
+    if "=" not in item:
+        raise ConfigError(f"--set: {item!r} is not KEY=VALUE")
+    key, text = item.split("=", 1)
+    try:
+        return key, json.loads(text)
+    except json.JSONDecodeError:
+        return key, text
+
+
 def parse_settings(items) -> dict:
-    """``KEY=VALUE`` strings (a script's ``--set``) as an overrides dict; VALUE is read as JSON
-    where it parses (``2.0``, ``true``, ``[1, 2]``) and kept as a string otherwise."""
-    out = {}
-    for item in items:
-        if "=" not in item:
-            raise ConfigError(f"--set: {item!r} is not KEY=VALUE")
-        key, text = item.split("=", 1)
-        try:
-            out[key] = json.loads(text)
-        except json.JSONDecodeError:
-            out[key] = text
-    return out
+    """``KEY=VALUE`` strings as an overrides dict (see :func:`setting`)."""
+    return dict(setting(item) for item in items)
 
 
 def load_config(path: str | Path | None = None, overrides: dict | None = None) -> RescamConfig:

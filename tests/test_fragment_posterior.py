@@ -72,6 +72,10 @@ def test_corpus_log_prob_restores_the_state_and_prefers_one_shared_type():
     assert (n_sites, whole_now) == (4, 0)
     rng = np.random.default_rng(0)
     lp = [fragment_posterior.score(seg, ch, s, rng, 20) for s in states]
+    # measured at this seed: whole -63.7, cut -71.3, x -71.5. x and cut are the same segments,
+    # so they differ only by the Monte-Carlo error of two 20-order estimates of one probability
+    # (0.2 here; four identical utterances leave the seating little to vary), well inside 1 nat,
+    # while whole against cut is 7.5 nats apart
     assert lp[1] > lp[2] + 1.0             # whole above cut
     assert abs(lp[0] - lp[2]) < 1.0        # x is the cut state: the same up to Monte-Carlo error
     assert np.array_equal(ch.state.ctx_c[: len(before)], before)   # the chain's words are back
