@@ -112,10 +112,18 @@ class ExperimentConfig(BaseModel):
         return value
 
     def settings(self, condition: str = "") -> tuple[RescamConfig, SimulationSpec | None]:
-        """The config and language of one condition (``""``: the experiment without conditions)."""
+        """The config and language of one condition (``""``: the experiment without conditions).
+
+        The name must be one of the grid's cells: ``""`` in a config with conditions would give
+        settings that no row of the grid was run with (the base settings), so it is refused."""
+        names = [c.name for c in self.conditions]
+        if condition not in (names or [""]):
+            given = f"{condition!r} is not one of its conditions" if condition else "no condition was given"
+            raise ValueError(f"condition: {given}; experiment {self.experiment.name!r} has "
+                             + (", ".join(names) if names else "no conditions (give none)"))
         if not condition:
             return self.rescam, self.language
-        cond = next(c for c in self.conditions if c.name == condition)
+        cond = self.conditions[names.index(condition)]
         cfg = RescamConfig.model_validate(_merge(self.rescam.model_dump(), cond.rescam))
         base = (self.language or _experiment1()).model_dump()
         lang = SimulationSpec.model_validate(_merge(base, cond.language)) if cond.language else self.language

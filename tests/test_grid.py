@@ -225,6 +225,22 @@ def test_condition_errors_name_the_condition_and_key(conditions, expected):
     assert expected in str(err.value), str(err.value)
 
 
+def test_settings_refuse_a_condition_the_grid_does_not_run():
+    """A script given no condition for a config with conditions used to get the base settings,
+    which no row of that grid was run with (a list_selection run of experiment2_block_beam then
+    reproduced none of its rows); now it is told the names."""
+    exp = _conditions_exp(trials=1)
+    assert exp.settings("far_long")[0].iterative.iterations == 5
+    with pytest.raises(ValueError, match="condition: no condition was given; .* has near, far_long"):
+        exp.settings("")
+    with pytest.raises(ValueError, match="condition: 'farlong' is not one of its conditions"):
+        exp.settings("farlong")
+    plain = load_experiment(REPO / "configs/experiment1_smoke.toml")
+    assert plain.settings("") == (plain.rescam, plain.language)
+    with pytest.raises(ValueError, match="has no conditions"):
+        plain.settings("near")
+
+
 def test_appendix_b_config():
     exp = load_experiment(REPO / "configs/appendixB.toml")
     assert (exp.experiment.methods, exp.experiment.candidates, exp.experiment.trials) == (["rescam"], [3], 10)
