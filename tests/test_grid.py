@@ -150,6 +150,13 @@ _CRP01 = {"partition": {"family": "crp", "alpha": 0.1}}
                              "block_moves": 20, "max_paths": 96},
             "recognition": {"lm_scale": 2.0}, "priors": _CRP01,
             "iterative": {"final_channel": True, "selection": "consensus"}, "inference": {"init_partition": "spread"}}}),
+    ("experiment2", "experiment2_block_beam_weighted", {
+        "ch002_del05_two4_lm2_crp01_final_spread_consensus_w1_block20_beam96": {
+            "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5, "channel_two_edit_units": 4,
+                             "block_moves": 20, "max_paths": 96},
+            "recognition": {"lm_scale": 2.0}, "priors": _CRP01,
+            "iterative": {"final_channel": True, "selection": "consensus", "consensus_weight": 1.0},
+            "inference": {"init_partition": "spread"}}}),
     ("experiment2", "experiment2_consensus", {"ch002_del05_two4_lm2_crp01_final_spread_consensus": {
         "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5, "channel_two_edit_units": 4},
         "recognition": {"lm_scale": 2.0}, "priors": _CRP01,
