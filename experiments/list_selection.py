@@ -7,7 +7,8 @@ explanation on hand-made lists; this script looks at the real pipeline. It rerun
 experiment grid (same seeds, so the same row as the grid's) and, at every iteration of
 Algorithm 1, reports for each of the K lists: its I^R (eq. 16; ReSCAM+O: I^O + I^R), the
 location words of its point estimate, how many of the true location words they contain exactly,
-and which list was selected.
+and which list was selected; with ReSCAM+O also each list's object word for every category
+(eq. 25) and how many of them are the true words.
 
 Beside eq. (16) as the paper writes it (a sum over *scenes* n of phi_{s,n} N_s log(...)), the
 page scores every list, from the same draws, by two other readings of "the mutual information
@@ -51,10 +52,12 @@ from rescam.trial import trial_scenes
 OUT_DIR = Path("experiments/results/list_selection")
 
 
-def list_words(fit, vocabs, partition: str) -> list[list[str]]:
-    """Per list k, the location words (argmax phi_s) of its point estimate."""
-    return [list(point_estimate(draws(fit, k)[0], vocabs[k], partition).location_words)
-            for k in range(len(vocabs))]
+def list_words(fit, vocabs, partition: str) -> tuple[list[list[str]], list[list[str]] | None]:
+    """Per list k, the location words (argmax phi_s) of its point estimate, and with ReSCAM+O its
+    object word for each recognised category (eq. 25; None for ReSCAM)."""
+    est = [point_estimate(draws(fit, k)[0], vocabs[k], partition) for k in range(len(vocabs))]
+    objects = [list(e.object_words) for e in est] if "C_O" in fit.samples else None
+    return [list(e.location_words) for e in est], objects
 
 
 def other_scores(fit, ids, vocabs) -> dict[str, list[float]]:
@@ -82,12 +85,17 @@ def run_cell(config: str, condition: str, method: str, n_candidates: int, trial:
     spec, scenes, dseed, seed = trial_scenes(method, n_candidates, trial, exp.experiment.base_seed, language,
                                              exp.experiment.per_concept)
     true_words = [c.word for c in spec.concepts]
+    true_objects = list(spec.object_words or ())
     records = []
 
     def on_lists(g, fit, ids, vocabs, scores, k):
-        words = list_words(fit, vocabs, cfg.estimate.partition)
-        records.append({"iteration": g, "scores": [float(x) for x in scores], "selected": k, "words": words,
-                        "exact": [exact_count(w, true_words) for w in words], **other_scores(fit, ids, vocabs)})
+        words, objects = list_words(fit, vocabs, cfg.estimate.partition)
+        rec = {"iteration": g, "scores": [float(x) for x in scores], "selected": k, "words": words,
+               "exact": [exact_count(w, true_words) for w in words], **other_scores(fit, ids, vocabs)}
+        if objects is not None:     # ReSCAM+O: category o's word against the true word of o
+            rec["object_words"] = objects
+            rec["object_exact"] = [sum(a == b for a, b in zip(o, true_objects)) for o in objects]
+        records.append(rec)
 
     result = run_algorithm1(scenes, cfg, method, seed=seed, data_seed=dseed, on_lists=on_lists)
     return records, list(result.final.metrics["location_words"]), true_words
@@ -95,13 +103,16 @@ def run_cell(config: str, condition: str, method: str, n_candidates: int, trial:
 
 def _iteration_md(rec, n_true: int) -> list[str]:
     order = np.argsort(rec["scores"])[::-1]
+    objects = "object_words" in rec
     lines = [f"### Iteration {rec['iteration']} (selected: list {rec['selected']})", "",
-             f"| list | I^R eq. (16) (ReSCAM+O: I^O + I^R) | types | plug-in | exact (of {n_true}) | location words |",
-             "|---|---|---|---|---|---|"]
+             f"| list | I^R eq. (16) (ReSCAM+O: I^O + I^R) | types | plug-in | exact (of {n_true}) | location words |"
+             + (" object words exact | object words (eq. 25, per category) |" if objects else ""),
+             "|---|---|---|---|---|---|" + ("---|---|" if objects else "")]
     for k in order:
         mark = " **selected**" if k == rec["selected"] else ""
         lines.append(f"| {k}{mark} | {rec['scores'][k]:.3f} | {rec['types'][k]:.3f} | {rec['plug-in'][k]:.3f} | "
-                     f"{rec['exact'][k]} | {' '.join(rec['words'][k])} |")
+                     f"{rec['exact'][k]} | {' '.join(rec['words'][k])} |"
+                     + (f" {rec['object_exact'][k]} | {' '.join(rec['object_words'][k])} |" if objects else ""))
     return lines + [""]
 
 

@@ -36,3 +36,17 @@ def test_summary_counts_the_iterations_each_score_picks_an_all_exact_list(tmp_pa
     rows = {line.split(" | ")[0].strip("| "): line for line in list_selection.summarise(tmp_path).splitlines()}
     assert rows["rescam"] == "| rescam | 2/4 | 0/2 | 1/2 | 1/2 | no / no / no | 1.0 |"
     assert rows["rescam_o"] == "| rescam_o | 4/4 | 1/1 | - | - | yes / - / - | 1.0 |"
+
+
+def test_iteration_page_shows_each_lists_object_words_for_rescam_o():
+    """ReSCAM+O records carry each list's eq. (25) words and how many match the true ones; the
+    page lists them beside the location words, best score first (ReSCAM pages keep six columns)."""
+    rec = _record(3, [1.0, 2.0], [float("nan")] * 2, [float("nan")] * 2, [4, 3])
+    rec.update(object_words=[["terebi", "paso"], ["terebi", "pasokoN"]], object_exact=[1, 2])
+    lines = list_selection._iteration_md(rec, 4)
+    assert lines[0] == "### Iteration 3 (selected: list 1)"
+    assert lines[2].endswith("| object words exact | object words (eq. 25, per category) |")
+    assert lines[4] == "| 1 **selected** | 2.000 | nan | nan | 3 | w | 2 | terebi pasokoN |"
+    assert lines[5] == "| 0 | 1.000 | nan | nan | 4 | w | 1 | terebi paso |"
+    plain = list_selection._iteration_md(_record(1, [1.0], [0.5], [0.5], [4]), 4)
+    assert plain[2].endswith("| location words |") and plain[4] == "| 0 **selected** | 1.000 | 0.500 | 0.500 | 4 | w |"
