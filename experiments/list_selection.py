@@ -118,8 +118,9 @@ def _iteration_md(rec, n_true: int) -> list[str]:
 
 def summary_rows(records, n_true: int) -> list[str]:
     """Per iteration: the exact count of the selected list (eq. 16 unless the config's
-    ``iterative.selection`` says otherwise; and of the lists the other scores would pick), the best exact count among the lists, how many lists reach all true
-    words, and how far eq. (16) puts the selected list above the best of those."""
+    ``iterative.selection`` says otherwise) and of the lists the other scores would pick, the best
+    exact count among the lists, how many lists reach all true words, and how far eq. (16) puts
+    the selected list above the best of those."""
     lines = ["| iteration | exact: selected (by iterative.selection) | exact: types | exact: plug-in | best exact | "
              "lists with all exact | I^R selected - best-exact list's |", "|---|---|---|---|---|---|---|"]
     for rec in records:

@@ -101,6 +101,13 @@ def test_shipped_configs():
 
 _LONG = {"inference": {"num_warmup": 500, "num_samples": 1000}}
 _CRP01 = {"partition": {"family": "crp", "alpha": 0.1}}
+# experiment2_block_beam's setting, shared by its Japanese, made-up and weighted-consensus configs
+_E2_BLOCK_BEAM_NAME = "ch002_del05_two4_lm2_crp01_final_spread_consensus_block20_beam96"
+_E2_BLOCK_BEAM = {
+    "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5, "channel_two_edit_units": 4,
+                     "block_moves": 20, "max_paths": 96},
+    "recognition": {"lm_scale": 2.0}, "priors": _CRP01,
+    "iterative": {"final_channel": True, "selection": "consensus"}, "inference": {"init_partition": "spread"}}
 
 
 @pytest.mark.parametrize("grid_name, name, changed", [
@@ -139,24 +146,11 @@ _CRP01 = {"partition": {"family": "crp", "alpha": 0.1}}
                          "block_moves": 20},
         "recognition": {"lm_scale": 2.0}, "priors": _CRP01,
         "iterative": {"final_channel": True, "selection": "consensus"}, "inference": {"init_partition": "spread"}}}),
-    ("experiment2", "experiment2_block_beam", {"ch002_del05_two4_lm2_crp01_final_spread_consensus_block20_beam96": {
-        "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5, "channel_two_edit_units": 4,
-                         "block_moves": 20, "max_paths": 96},
-        "recognition": {"lm_scale": 2.0}, "priors": _CRP01,
-        "iterative": {"final_channel": True, "selection": "consensus"}, "inference": {"init_partition": "spread"}}}),
-    ("experiment2_madeup", "experiment2_madeup_block_beam", {
-        "ch002_del05_two4_lm2_crp01_final_spread_consensus_block20_beam96": {
-            "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5, "channel_two_edit_units": 4,
-                             "block_moves": 20, "max_paths": 96},
-            "recognition": {"lm_scale": 2.0}, "priors": _CRP01,
-            "iterative": {"final_channel": True, "selection": "consensus"}, "inference": {"init_partition": "spread"}}}),
+    ("experiment2", "experiment2_block_beam", {_E2_BLOCK_BEAM_NAME: _E2_BLOCK_BEAM}),
+    ("experiment2_madeup", "experiment2_madeup_block_beam", {_E2_BLOCK_BEAM_NAME: _E2_BLOCK_BEAM}),
     ("experiment2", "experiment2_block_beam_weighted", {
         "ch002_del05_two4_lm2_crp01_final_spread_consensus_w1_block20_beam96": {
-            "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5, "channel_two_edit_units": 4,
-                             "block_moves": 20, "max_paths": 96},
-            "recognition": {"lm_scale": 2.0}, "priors": _CRP01,
-            "iterative": {"final_channel": True, "selection": "consensus", "consensus_weight": 1.0},
-            "inference": {"init_partition": "spread"}}}),
+            **_E2_BLOCK_BEAM, "iterative": {**_E2_BLOCK_BEAM["iterative"], "consensus_weight": 1.0}}}),
     ("experiment2", "experiment2_consensus", {"ch002_del05_two4_lm2_crp01_final_spread_consensus": {
         "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5, "channel_two_edit_units": 4},
         "recognition": {"lm_scale": 2.0}, "priors": _CRP01,
