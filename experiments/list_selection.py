@@ -52,12 +52,14 @@ from rescam.trial import trial_scenes
 OUT_DIR = Path("experiments/results/list_selection")
 
 
-def list_words(fit, vocabs, partition: str) -> tuple[list[list[str]], list[list[str]] | None]:
-    """Per list k, the location words (argmax phi_s) of its point estimate, and with ReSCAM+O its
-    object word for each recognised category (eq. 25; None for ReSCAM)."""
-    est = [point_estimate(draws(fit, k)[0], vocabs[k], partition) for k in range(len(vocabs))]
-    objects = [list(e.object_words) for e in est] if "C_O" in fit.samples else None
-    return [list(e.location_words) for e in est], objects
+def list_estimates(fit, vocabs, partition: str) -> list:
+    """The point estimate of every list k (``rescam.inference.estimate.point_estimate``)."""
+    return [point_estimate(draws(fit, k)[0], vocabs[k], partition) for k in range(len(vocabs))]
+
+
+def list_words(fit, vocabs, partition: str) -> list[list[str]]:
+    """Per list k, the location words (argmax phi_s) of its point estimate."""
+    return [list(e.location_words) for e in list_estimates(fit, vocabs, partition)]
 
 
 def other_scores(fit, ids, vocabs) -> dict[str, list[float]]:
@@ -89,10 +91,12 @@ def run_cell(config: str, condition: str, method: str, n_candidates: int, trial:
     records = []
 
     def on_lists(g, fit, ids, vocabs, scores, k):
-        words, objects = list_words(fit, vocabs, cfg.estimate.partition)
+        est = list_estimates(fit, vocabs, cfg.estimate.partition)
+        words = [list(e.location_words) for e in est]
         rec = {"iteration": g, "scores": [float(x) for x in scores], "selected": k, "words": words,
                "exact": [exact_count(w, true_words) for w in words], **other_scores(fit, ids, vocabs)}
-        if objects is not None:     # ReSCAM+O: category o's word against the true word of o
+        if "C_O" in fit.samples:    # ReSCAM+O: category o's word (eq. 25) against the true word of o
+            objects = [list(e.object_words) for e in est]
             rec["object_words"] = objects
             rec["object_exact"] = [sum(a == b for a, b in zip(o, true_objects)) for o in objects]
         records.append(rec)
