@@ -26,7 +26,7 @@ from typing import Annotated, Any, Literal, Union
 import numpyro.distributions as dist
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-__all__ = ["ConfigError", "RescamConfig", "load_config", "config_to_toml", "parse_settings", "setting"]
+__all__ = ["ConfigError", "RescamConfig", "load_config", "config_to_toml", "setting"]
 
 
 class ConfigError(ValueError):
@@ -387,11 +387,6 @@ def setting(item: str) -> tuple[str, Any]:
         return key, json.loads(text)
     except json.JSONDecodeError:
         return key, text
-
-
-def parse_settings(items) -> dict:
-    """``KEY=VALUE`` strings as an overrides dict (see :func:`setting`)."""
-    return dict(setting(item) for item in items)
 
 
 def load_config(path: str | Path | None = None, overrides: dict | None = None) -> RescamConfig:

@@ -75,10 +75,12 @@ def test_swapping_kappa_prior_family_changes_the_fit_without_code():
     assert occupied_kappa(base) < 40 < 120 < occupied_kappa(tight)
 
 
-def test_parse_settings_reads_json_values_and_names_a_bad_item():
-    from rescam.config import parse_settings
-    got = parse_settings(["max_paths=96", "channel_eps=0.02", "resample_length=true", "units=syllable"])
+def test_setting_reads_json_values_and_names_a_bad_item():
+    """``setting`` is the argparse type of the scripts' ``--set``; they build their overrides as
+    ``dict(args.set)``."""
+    from rescam.config import setting
+    got = dict(map(setting, ["max_paths=96", "channel_eps=0.02", "resample_length=true", "units=syllable"]))
     assert got == {"max_paths": 96, "channel_eps": 0.02, "resample_length": True, "units": "syllable"}
     assert load_config(None, {f"segmentation.{k}": v for k, v in got.items()}).segmentation.max_paths == 96
     with pytest.raises(ConfigError, match="'max_paths' is not KEY=VALUE"):
-        parse_settings(["max_paths"])
+        setting("max_paths")

@@ -101,13 +101,21 @@ def test_shipped_configs():
 
 _LONG = {"inference": {"num_warmup": 500, "num_samples": 1000}}
 _CRP01 = {"partition": {"family": "crp", "alpha": 0.1}}
-# experiment2_block_beam's setting, shared by its Japanese, made-up and weighted-consensus configs
-_E2_BLOCK_BEAM_NAME = "ch002_del05_two4_lm2_crp01_final_spread_consensus_block20_beam96"
-_E2_BLOCK_BEAM = {
-    "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5, "channel_two_edit_units": 4,
-                     "block_moves": 20, "max_paths": 96},
+# experiment1_block's consensus condition, experiment2_block's setting, and each with max_paths = 96
+_E1_BLOCK_CONSENSUS = {
+    "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5, "block_moves": 20},
     "recognition": {"lm_scale": 2.0}, "priors": _CRP01,
     "iterative": {"final_channel": True, "selection": "consensus"}, "inference": {"init_partition": "spread"}}
+_E2_BLOCK = {**_E1_BLOCK_CONSENSUS,
+             "segmentation": {**_E1_BLOCK_CONSENSUS["segmentation"], "channel_two_edit_units": 4}}
+
+
+def _beam96(setting: dict) -> dict:
+    return {**setting, "segmentation": {**setting["segmentation"], "max_paths": 96}}
+
+
+_E2_BLOCK_BEAM_NAME = "ch002_del05_two4_lm2_crp01_final_spread_consensus_block20_beam96"
+_E2_BLOCK_BEAM = _beam96(_E2_BLOCK)
 
 
 @pytest.mark.parametrize("grid_name, name, changed", [
@@ -132,20 +140,10 @@ _E2_BLOCK_BEAM = {
             "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5, "block_moves": 20},
             "recognition": {"lm_scale": 2.0}, "priors": _CRP01, "iterative": {"final_channel": True},
             "inference": {"init_partition": "spread"}},
-        "ch002_del05_lm2_crp01_final_spread_consensus_block20": {
-            "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5, "block_moves": 20},
-            "recognition": {"lm_scale": 2.0}, "priors": _CRP01,
-            "iterative": {"final_channel": True, "selection": "consensus"}, "inference": {"init_partition": "spread"}}}),
+        "ch002_del05_lm2_crp01_final_spread_consensus_block20": _E1_BLOCK_CONSENSUS}),
     ("experiment1", "experiment1_block_beam", {
-        "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96": {
-            "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5, "block_moves": 20, "max_paths": 96},
-            "recognition": {"lm_scale": 2.0}, "priors": _CRP01,
-            "iterative": {"final_channel": True, "selection": "consensus"}, "inference": {"init_partition": "spread"}}}),
-    ("experiment2", "experiment2_block", {"ch002_del05_two4_lm2_crp01_final_spread_consensus_block20": {
-        "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5, "channel_two_edit_units": 4,
-                         "block_moves": 20},
-        "recognition": {"lm_scale": 2.0}, "priors": _CRP01,
-        "iterative": {"final_channel": True, "selection": "consensus"}, "inference": {"init_partition": "spread"}}}),
+        "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96": _beam96(_E1_BLOCK_CONSENSUS)}),
+    ("experiment2", "experiment2_block", {"ch002_del05_two4_lm2_crp01_final_spread_consensus_block20": _E2_BLOCK}),
     ("experiment2", "experiment2_block_beam", {_E2_BLOCK_BEAM_NAME: _E2_BLOCK_BEAM}),
     ("experiment2_madeup", "experiment2_madeup_block_beam", {_E2_BLOCK_BEAM_NAME: _E2_BLOCK_BEAM}),
     ("experiment2", "experiment2_block_beam_weighted", {
