@@ -1,11 +1,13 @@
-"""The summary of experiments/list_selection.py: which list each score would pick, counted from
-the per-iteration records (no fit here; the records' shape is what run_cell writes)."""
+"""experiments/list_selection.py: the summary of which list each score would pick, counted from
+per-iteration records; the page; and run_cell on one tiny ReSCAM+O cell against the grid's row."""
 
 from __future__ import annotations
 
 import importlib.util
 import json
 from pathlib import Path
+
+import numpy as np
 
 _PATH = Path(__file__).resolve().parents[1] / "experiments" / "list_selection.py"
 _spec = importlib.util.spec_from_file_location("list_selection", _PATH)
@@ -50,3 +52,36 @@ def test_iteration_page_shows_each_lists_object_words_for_rescam_o():
     assert lines[5] == "| 0 | 1.000 | nan | nan | 4 | w | 1 | terebi paso |"
     plain = list_selection._iteration_md(_record(1, [1.0], [0.5], [0.5], [4]), 4)
     assert plain[2].endswith("| location words |") and plain[4] == "| 0 **selected** | 1.000 | 0.500 | 0.500 | 4 | w |"
+
+
+def test_run_cell_records_each_lists_object_words_and_matches_the_grid_row(tmp_path):
+    """run_cell on a ReSCAM+O cell (Experiment II's language, J = 3, tiny settings: bookkeeping,
+    not quality): every iteration records each list's eq. (25) word per category and its count of
+    true words; the selected list's location words are the ones the loop records; and the cell
+    ends with the same location words as the grid's own row for it (same seeds)."""
+    from rescam.grid import experiment_to_toml, load_experiment, run_grid
+
+    exp = load_experiment(Path(__file__).resolve().parents[1] / "configs" / "experiment2.toml")
+    exp = exp.model_copy(update={
+        "experiment": exp.experiment.model_copy(update={"methods": ["rescam+o"], "candidates": [3], "trials": 1,
+                                                        "per_concept": 4}),
+        "rescam": exp.rescam.model_validate({**exp.rescam.model_dump(),
+                                             "iterative": {**exp.rescam.iterative.model_dump(), "iterations": 2,
+                                                           "final_chains": 2},
+                                             "segmentation": {**exp.rescam.segmentation.model_dump(), "lists": 3,
+                                                              "sweeps": 8, "warm_sweeps": 2},
+                                             "inference": {**exp.rescam.inference.model_dump(), "num_warmup": 10,
+                                                           "num_samples": 20}})})
+    config = tmp_path / "tiny.toml"
+    config.write_text(experiment_to_toml(exp))
+    records, final_words, true_words = list_selection.run_cell(str(config), "", "rescam+o", 3, 0)
+    objects = list(exp.language.object_words)
+    assert true_words == ["mae", "ushiro", "migi", "hidari"] and [r["iteration"] for r in records] == [1, 2]
+    for rec in records:
+        assert len(rec["scores"]) == len(rec["words"]) == len(rec["object_words"]) == 3
+        assert all(len(o) == len(objects) for o in rec["object_words"])
+        assert rec["object_exact"] == [sum(a == b for a, b in zip(o, objects)) for o in rec["object_words"]]
+        assert rec["exact"] == [list_selection.exact_count(w, true_words) for w in rec["words"]]
+        assert rec["selected"] == int(np.argmax(rec["scores"]))       # the config's selection: eq. (16)
+    table = run_grid(config, tmp_path / "grid", workers=1, progress=False)
+    assert list(table["location_words"].iloc[0]) == final_words
