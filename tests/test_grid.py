@@ -148,7 +148,8 @@ _E2_BLOCK_BEAM = _beam96(_E2_BLOCK)
     ("experiment2_madeup", "experiment2_madeup_block_beam", {_E2_BLOCK_BEAM_NAME: _E2_BLOCK_BEAM}),
     ("experiment2", "experiment2_per", {"per000": {"recognizer": {"per": 0.0}}, "per010": {"recognizer": {"per": 0.1}},
                                         "per005": {"recognizer": {"per": 0.05}},
-                                        "block_beam_per010": {**_E2_BLOCK_BEAM, "recognizer": {"per": 0.1}}}),
+                                        "block_beam_per010": {**_E2_BLOCK_BEAM, "recognizer": {"per": 0.1}},
+                                        "block_beam_per005": {**_E2_BLOCK_BEAM, "recognizer": {"per": 0.05}}}),
     ("experiment2", "experiment2_block_beam_eq16", {
         "ch002_del05_two4_lm2_crp01_final_spread_eq16_block20_beam96": {
             **_E2_BLOCK_BEAM, "iterative": {"final_channel": True}}}),
