@@ -55,27 +55,21 @@ def test_iteration_page_shows_each_lists_object_words_for_rescam_o():
 
 
 def test_run_cell_records_each_lists_object_words_and_matches_the_grid_row(tmp_path):
-    """run_cell on a ReSCAM+O cell (Experiment II's language, J = 3, tiny settings: bookkeeping,
-    not quality): every iteration records each list's eq. (25) word per category and its count of
-    true words; the selected list's location words are the ones the loop records; and the cell
-    ends with the same location words as the grid's own row for it (same seeds)."""
-    from rescam.grid import experiment_to_toml, load_experiment, run_grid
+    """run_cell on a ReSCAM+O cell (Experiment II's language, J = 3, test_iterative's tiny settings:
+    bookkeeping, not quality): every iteration records each list's eq. (25) word per category and
+    its count of true words, and the cell ends with the same location words as the grid's own row
+    for it (same seeds)."""
+    from rescam.grid import experiment_from_dict, experiment_to_toml, load_experiment, run_grid
+    from test_iterative import SMALL
 
-    exp = load_experiment(Path(__file__).resolve().parents[1] / "configs" / "experiment2.toml")
-    exp = exp.model_copy(update={
-        "experiment": exp.experiment.model_copy(update={"methods": ["rescam+o"], "candidates": [3], "trials": 1,
-                                                        "per_concept": 4}),
-        "rescam": exp.rescam.model_validate({**exp.rescam.model_dump(),
-                                             "iterative": {**exp.rescam.iterative.model_dump(), "iterations": 2,
-                                                           "final_chains": 2},
-                                             "segmentation": {**exp.rescam.segmentation.model_dump(), "lists": 3,
-                                                              "sweeps": 8, "warm_sweeps": 2},
-                                             "inference": {**exp.rescam.inference.model_dump(), "num_warmup": 10,
-                                                           "num_samples": 20}})})
+    data = load_experiment(_PATH.parents[1] / "configs" / "experiment2.toml").model_dump(mode="json")
+    data["experiment"].update(methods=["rescam+o"], candidates=[3], trials=1, per_concept=4)
+    for section, values in SMALL.items():
+        data["rescam"][section].update(values)
     config = tmp_path / "tiny.toml"
-    config.write_text(experiment_to_toml(exp))
+    config.write_text(experiment_to_toml(experiment_from_dict(data)))
     records, final_words, true_words = list_selection.run_cell(str(config), "", "rescam+o", 3, 0)
-    objects = list(exp.language.object_words)
+    objects = list(data["language"]["object_words"])
     assert true_words == ["mae", "ushiro", "migi", "hidari"] and [r["iteration"] for r in records] == [1, 2]
     for rec in records:
         assert len(rec["scores"]) == len(rec["words"]) == len(rec["object_words"]) == 3
