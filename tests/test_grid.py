@@ -101,21 +101,30 @@ def test_shipped_configs():
 
 _LONG = {"inference": {"num_warmup": 500, "num_samples": 1000}}
 _CRP01 = {"partition": {"family": "crp", "alpha": 0.1}}
-# experiment1_block's consensus condition, experiment2_block's setting, and each with max_paths = 96
-_E1_BLOCK_CONSENSUS = {
-    "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5, "block_moves": 20},
-    "recognition": {"lm_scale": 2.0}, "priors": _CRP01,
-    "iterative": {"final_channel": True, "selection": "consensus"}, "inference": {"init_partition": "spread"}}
-_E2_BLOCK = {**_E1_BLOCK_CONSENSUS,
-             "segmentation": {**_E1_BLOCK_CONSENSUS["segmentation"], "channel_two_edit_units": 4}}
+
+
+def _with(setting: dict, section: str, **values) -> dict:
+    """``setting`` with ``values`` added to (or replacing keys of) one of its sections."""
+    return {**setting, section: {**setting.get(section, {}), **values}}
 
 
 def _beam96(setting: dict) -> dict:
-    return {**setting, "segmentation": {**setting["segmentation"], "max_paths": 96}}
+    return _with(setting, "segmentation", max_paths=96)
 
 
+# The settings the comparison configs build on, from experiment1_consensus's condition by adding
+# keys: experiment1_block's consensus condition (block moves), experiment2_consensus's (two-unit
+# substitutions), experiment2_block's (both) and experiment2_block_beam's (and max_paths 96).
+_E1_CONSENSUS = {
+    "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5}, "recognition": {"lm_scale": 2.0},
+    "priors": _CRP01, "iterative": {"final_channel": True, "selection": "consensus"},
+    "inference": {"init_partition": "spread"}}
+_E1_BLOCK_CONSENSUS = _with(_E1_CONSENSUS, "segmentation", block_moves=20)
+_E2_CONSENSUS = _with(_E1_CONSENSUS, "segmentation", channel_two_edit_units=4)
+_E2_BLOCK = _with(_E2_CONSENSUS, "segmentation", block_moves=20)
 _E2_BLOCK_BEAM_NAME = "ch002_del05_two4_lm2_crp01_final_spread_consensus_block20_beam96"
 _E2_BLOCK_BEAM = _beam96(_E2_BLOCK)
+_EQ16 = {"final_channel": True}     # the same 'iterative' section without the consensus
 
 
 @pytest.mark.parametrize("grid_name, name, changed", [
@@ -127,19 +136,11 @@ _E2_BLOCK_BEAM = _beam96(_E2_BLOCK)
                                             "long": _LONG, "plugin_long": {"iterative": {"selection": "plugin"}, **_LONG},
                                             "crp01_eq16": {"priors": _CRP01},
                                             "crp01_plugin": {"priors": _CRP01, "iterative": {"selection": "plugin"}}}),
-    ("experiment1", "experiment1_consensus", {"ch002_del05_lm2_crp01_final_spread_consensus": {
-        "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5}, "recognition": {"lm_scale": 2.0},
-        "priors": _CRP01, "iterative": {"final_channel": True, "selection": "consensus"},
-        "inference": {"init_partition": "spread"}}}),
-    ("experiment1", "experiment1_consensus_weighted", {"ch002_del05_lm2_crp01_final_spread_consensus_w1": {
-        "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5}, "recognition": {"lm_scale": 2.0},
-        "priors": _CRP01, "iterative": {"final_channel": True, "selection": "consensus", "consensus_weight": 1.0},
-        "inference": {"init_partition": "spread"}}}),
+    ("experiment1", "experiment1_consensus", {"ch002_del05_lm2_crp01_final_spread_consensus": _E1_CONSENSUS}),
+    ("experiment1", "experiment1_consensus_weighted", {
+        "ch002_del05_lm2_crp01_final_spread_consensus_w1": _with(_E1_CONSENSUS, "iterative", consensus_weight=1.0)}),
     ("experiment1", "experiment1_block", {
-        "ch002_del05_lm2_crp01_final_spread_block20": {
-            "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5, "block_moves": 20},
-            "recognition": {"lm_scale": 2.0}, "priors": _CRP01, "iterative": {"final_channel": True},
-            "inference": {"init_partition": "spread"}},
+        "ch002_del05_lm2_crp01_final_spread_block20": {**_E1_BLOCK_CONSENSUS, "iterative": _EQ16},
         "ch002_del05_lm2_crp01_final_spread_consensus_block20": _E1_BLOCK_CONSENSUS}),
     ("experiment1", "experiment1_block_beam", {
         "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96": _beam96(_E1_BLOCK_CONSENSUS)}),
@@ -148,18 +149,14 @@ _E2_BLOCK_BEAM = _beam96(_E2_BLOCK)
     ("experiment2_madeup", "experiment2_madeup_block_beam", {_E2_BLOCK_BEAM_NAME: _E2_BLOCK_BEAM}),
     ("experiment2", "experiment2_per", {"per000": {"recognizer": {"per": 0.0}}, "per010": {"recognizer": {"per": 0.1}},
                                         "per005": {"recognizer": {"per": 0.05}},
-                                        "block_beam_per010": {**_E2_BLOCK_BEAM, "recognizer": {"per": 0.1}},
-                                        "block_beam_per005": {**_E2_BLOCK_BEAM, "recognizer": {"per": 0.05}}}),
+                                        "block_beam_per010": _with(_E2_BLOCK_BEAM, "recognizer", per=0.1),
+                                        "block_beam_per005": _with(_E2_BLOCK_BEAM, "recognizer", per=0.05)}),
     ("experiment2", "experiment2_block_beam_eq16", {
-        "ch002_del05_two4_lm2_crp01_final_spread_eq16_block20_beam96": {
-            **_E2_BLOCK_BEAM, "iterative": {"final_channel": True}}}),
+        "ch002_del05_two4_lm2_crp01_final_spread_eq16_block20_beam96": {**_E2_BLOCK_BEAM, "iterative": _EQ16}}),
     ("experiment2", "experiment2_block_beam_weighted", {
-        "ch002_del05_two4_lm2_crp01_final_spread_consensus_w1_block20_beam96": {
-            **_E2_BLOCK_BEAM, "iterative": {**_E2_BLOCK_BEAM["iterative"], "consensus_weight": 1.0}}}),
-    ("experiment2", "experiment2_consensus", {"ch002_del05_two4_lm2_crp01_final_spread_consensus": {
-        "segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5, "channel_two_edit_units": 4},
-        "recognition": {"lm_scale": 2.0}, "priors": _CRP01,
-        "iterative": {"final_channel": True, "selection": "consensus"}, "inference": {"init_partition": "spread"}}}),
+        "ch002_del05_two4_lm2_crp01_final_spread_consensus_w1_block20_beam96":
+            _with(_E2_BLOCK_BEAM, "iterative", consensus_weight=1.0)}),
+    ("experiment2", "experiment2_consensus", {"ch002_del05_two4_lm2_crp01_final_spread_consensus": _E2_CONSENSUS}),
 ])
 def test_comparisons_are_paired_with_the_grid(grid_name, name, changed):
     """The comparison configs' rows are read against their grid's own rows (docs/rescam_o.md,
