@@ -15,8 +15,11 @@ and the mean number of segments per utterance (what the forward pass pays for). 
 happens here, so the counts are exact for the lattices drawn.
 
     .venv/bin/python experiments/beam_segments.py --experiment 2 --seeds 900 901 --max-paths 24 96
+    .venv/bin/python experiments/beam_segments.py --experiment 2 --density 1.5 2.5 4.0
 
-Prints one Markdown table (rows: max_paths; cells: segment share given a right 1-best / over all).
+Prints one Markdown table (rows: max_paths; cells: segment share given a right 1-best / over all),
+one per ``--density`` (the simulated recognizer's expected arcs per lattice slot, default the
+config's 1.5): do richer lattices hold the long words more often?
 """
 
 from __future__ import annotations
@@ -65,10 +68,13 @@ def count(transcripts, best_strings, corpus, vocab, words) -> dict[str, list[int
     return out
 
 
-def run(experiment: int, seeds, max_paths) -> dict:
+def run(experiment: int, seeds, max_paths, density: float | None = None) -> dict:
+    """``density`` (optional) replaces ``recognizer.density``, the expected arcs per lattice slot."""
     simulate = simulate_experiment2 if experiment == 2 else simulate_experiment1
     words = LOCATION + (TABLE11_OBJECT_WORDS if experiment == 2 else ())
     cfg = load_config()
+    if density is not None:
+        cfg = cfg.model_copy(update={"recognizer": cfg.recognizer.model_copy(update={"density": density})})
     s = cfg.segmentation
     totals = {m: {w: np.zeros(4, np.int64) for w in words} for m in max_paths}
     n_segments = {m: [] for m in max_paths}
@@ -105,11 +111,18 @@ def main(argv=None) -> None:
     ap.add_argument("--experiment", type=int, choices=(1, 2), default=2)
     ap.add_argument("--seeds", type=int, nargs="+", default=[900, 901])
     ap.add_argument("--max-paths", type=int, nargs="+", default=[24, 96])
+    ap.add_argument("--density", type=float, nargs="+", default=[None],
+                    help="recognizer.density values, one table each (default: the config's)")
     args = ap.parse_args(argv)
     if any(m < 1 for m in args.max_paths):
         ap.error(f"--max-paths: every value must be >= 1, got {args.max_paths}")
+    if any(d is not None and d < 1 for d in args.density):
+        ap.error(f"--density: every value must be >= 1 (expected arcs per slot), got {args.density}")
     start = time.perf_counter()
-    print(table(run(args.experiment, args.seeds, args.max_paths)))
+    for d in args.density:
+        if d is not None:
+            print(f"\nrecognizer.density = {d}\n")
+        print(table(run(args.experiment, args.seeds, args.max_paths, d)))
     print(f"\n{time.perf_counter() - start:.0f} s")
 
 

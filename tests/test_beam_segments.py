@@ -41,3 +41,16 @@ def test_table_reads_each_cell_as_segment_share_given_a_right_1_best_then_over_a
     res = {"words": ("mae",), "counts": {24: {"mae": [4, 2, 1, 3]}}, "segments": {24: 10.0}}
     lines = beam_segments.table(res).splitlines()
     assert lines[2] == "| 24 | 0.50 / 0.75 | 10 |" and lines[3] == "| (1-best right / scenes) | 2 / 4 | |"
+
+
+def test_density_reaches_the_recognizer_a_single_path_lattice_spells_a_word_only_where_its_1_best_does():
+    # density 1: one arc per slot, so every segment is a piece of the 1-best and a word is a
+    # segment only where the 1-best spells it (counts [2] == [3]); at the default 1.5 the
+    # competitors let some scene spell a word its 1-best gets wrong ([3] > [2] for some word),
+    # which is the difference --density exists to measure
+    single = beam_segments.run(1, [900], [24], density=1.0)["counts"][24]
+    default = beam_segments.run(1, [900], [24])["counts"][24]
+    assert all(c[2] == c[3] for c in single.values())
+    assert any(c[3] > c[2] for c in default.values())
+    # the scenes and their 1-best strings do not depend on the density
+    assert all(single[w][:2].tolist() == default[w][:2].tolist() for w in single)
