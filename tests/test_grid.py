@@ -146,6 +146,7 @@ _EQ16 = {"final_channel": True}     # the same 'iterative' section without the c
         "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96": _beam96(_E1_BLOCK_CONSENSUS)}),
     ("experiment2", "experiment2_block", {"ch002_del05_two4_lm2_crp01_final_spread_consensus_block20": _E2_BLOCK}),
     ("experiment2", "experiment2_block_beam", {_E2_BLOCK_BEAM_NAME: _E2_BLOCK_BEAM}),
+    ("experiment2", "experiment2_block_beam_j20", {_E2_BLOCK_BEAM_NAME: _E2_BLOCK_BEAM}),
     ("experiment2_madeup", "experiment2_madeup_block_beam", {_E2_BLOCK_BEAM_NAME: _E2_BLOCK_BEAM}),
     ("experiment2", "experiment2_per", {"per000": {"recognizer": {"per": 0.0}}, "per010": {"recognizer": {"per": 0.1}},
                                         "per005": {"recognizer": {"per": 0.05}},
