@@ -183,7 +183,9 @@ def experiment_from_dict(data: dict, source: str = "experiment") -> ExperimentCo
 
 
 def load_experiment(path: str | Path) -> ExperimentConfig:
-    """Load an experiment TOML; ``experiment.config`` (relative to it) is the base of ``[rescam]``."""
+    """Load an experiment TOML. Two keys of ``[experiment]`` name other files, relative to it:
+    ``config``, the base of ``[rescam]``, and ``language``, an experiment file whose ``[language]``
+    is the base of this one's (so a comparison config says only what it changes)."""
     path = Path(path)
     data = _read_toml(path, str(path))
     table = data.get("experiment")
@@ -194,7 +196,28 @@ def load_experiment(path: str | Path) -> ExperimentConfig:
             raise ConfigError(f"{path}: experiment.config: must be the path of a config TOML, got {base!r}")
         base_cfg = _read_toml(path.parent / base, f"{path}: experiment.config")
         data = {**data, "experiment": table, "rescam": _merge(base_cfg, data.get("rescam", {}))}
+    if isinstance(table, dict) and "language" in table:
+        table = dict(table)
+        data = {**data, "experiment": table, "language": _base_language(path, table.pop("language"), data)}
     return experiment_from_dict(data, str(path))
+
+
+def _base_language(path: Path, ref: Any, data: dict) -> dict:
+    """``experiment.language``: the ``[language]`` of the experiment file ``ref`` names, with this
+    file's own ``[language]`` keys (if any) on top."""
+    source = f"{path}: experiment.language"
+    if not isinstance(ref, str):
+        raise ConfigError(f"{source}: must be the path of an experiment TOML, got {ref!r}")
+    other = path.parent / ref
+    if other.resolve() == path.resolve():
+        raise ConfigError(f"{source}: names this file itself")
+    other_data = _read_toml(other, source)
+    if "language" in other_data.get("experiment", {}):
+        raise ConfigError(f"{source}: {other} takes its language from another file; name that file instead")
+    base = other_data.get("language")
+    if not isinstance(base, dict):
+        raise ConfigError(f"{source}: {other} has no [language] table")
+    return _merge(base, data.get("language", {}))
 
 
 def _toml_value(v: Any) -> str:

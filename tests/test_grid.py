@@ -23,8 +23,8 @@ from typer.testing import CliRunner
 from _grid_trials import fake_trial
 from rescam.cli import app
 from rescam.config import ConfigError, RescamConfig
-from rescam.grid import (TRIAL_FN_ENV, Cell, cells, experiment_from_dict, experiment_to_toml, load_experiment,
-                         read_rows, run_grid)
+from rescam.grid import (TRIAL_FN_ENV, Cell, _toml_value, cells, experiment_from_dict, experiment_to_toml,
+                         load_experiment, read_rows, run_grid)
 from rescam.scenes.simulate import six_concepts_spec
 from rescam.trial import data_seed, trial_seed
 
@@ -82,6 +82,44 @@ def test_config_file_is_the_base_of_the_overrides(tmp_path):
     (tmp_path / "base.toml").write_text("[iterative]\niterations = 3\nchains = 2\n")
     exp = load_experiment(_write(tmp_path / "e.toml", "[rescam.iterative]\niterations = 7", config="base.toml"))
     assert (exp.rescam.iterative.iterations, exp.rescam.iterative.chains) == (7, 2)
+
+
+def _language_file(path: Path, extra: str = "") -> Path:
+    spec = six_concepts_spec().model_dump(mode="json", exclude_none=True)
+    lines = ["[experiment]", *(f"{k} = {json.dumps(v)}" for k, v in _table().items()), extra, "[language]",
+             *(f"{k} = {_toml_value(v)}" for k, v in spec.items())]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_language_key_takes_another_files_language_and_local_keys_go_on_top(tmp_path):
+    base = load_experiment(_language_file(tmp_path / "grid.toml"))
+    exp = load_experiment(_write(tmp_path / "e.toml", language="grid.toml"))
+    assert exp.language == base.language and exp.language.name == "six_concepts"
+    changed = load_experiment(_write(tmp_path / "f.toml", "[language]\ndistance_mean = 2.5", language="grid.toml"))
+    assert changed.language == base.language.model_copy(update={"distance_mean": 2.5})
+    # what the runner writes back is self-contained: it loads to the same experiment without grid.toml
+    (tmp_path / "run.toml").write_text(experiment_to_toml(changed))
+    (tmp_path / "grid.toml").unlink()
+    assert load_experiment(tmp_path / "run.toml") == changed
+
+
+@pytest.mark.parametrize("setup, ref, expected", [
+    (None, "missing.toml", "experiment.language: file not found"),
+    ("plain", "plain.toml", "experiment.language: {d}/plain.toml has no [language] table"),
+    ("chained", "chained.toml", "takes its language from another file; name that file instead"),
+    (None, "e.toml", "experiment.language: names this file itself"),
+    (None, 3, "experiment.language: must be the path of an experiment TOML, got 3"),
+])
+def test_language_key_errors_name_the_key(tmp_path, setup, ref, expected):
+    if setup == "plain":
+        _write(tmp_path / "plain.toml")
+    elif setup == "chained":
+        _language_file(tmp_path / "grid.toml")
+        _write(tmp_path / "chained.toml", language="grid.toml")
+    with pytest.raises(ConfigError) as err:
+        load_experiment(_write(tmp_path / "e.toml", language=ref))
+    assert expected.format(d=tmp_path) in str(err.value), str(err.value)
 
 
 def test_shipped_configs():
