@@ -230,16 +230,26 @@ def true_statistics(prior: dict, hyper: Hyper, cand_mask, word_mask, *, model=re
 
 
 def make_sbc_runner(kernel, hyper: Hyper, cand_mask, word_mask, num_warmup: int, num_draws: int, thin: int,
-                    *, extra: tuple = (), statistics=default_statistics):
+                    *, extra: tuple = (), statistics=default_statistics, from_truth: bool = False):
     """A jitted f(keys [R], x [R, N, J, 2], w [R, N, T], *extra values [R, ...]) -> dict of
     [R, num_draws] statistics: per replication one chain of ``kernel`` (init, ``num_warmup`` sweeps with
     step adaptation, then ``num_draws`` draws kept every ``thin`` sweeps); also returns the kappa
-    acceptance rate [R, L]. ``extra`` names further model keyword arguments (e.g. ``("category",)``)."""
+    acceptance rate [R, L]. ``extra`` names further model keyword arguments (e.g. ``("category",)``).
+
+    ``from_truth``: f takes one more argument, the true sites {name: [R, ...]}, and each chain starts
+    there instead of at ``init``'s draw. With ``num_warmup = 0`` the chain is then a fixed kernel
+    started at a posterior draw, so its ranks are uniform if the kernel keeps the posterior,
+    however slowly it mixes: a check of the conditionals apart from the mixing."""
 
     def run_one(key, x, w, *ev):
+        if from_truth:
+            *ev, start = ev
         named = dict(zip(extra, ev))
         kw = model_kwargs(x, w, cand_mask, word_mask, hyper, **named)
         state = kernel.init(key, num_warmup, None, (), kw)
+        if from_truth:
+            state = state._replace(sites={k: start[k].astype(v.dtype) if k in start else v
+                                          for k, v in state.sites.items()})
         state = lax.fori_loop(0, num_warmup, lambda i, s: kernel.sample(s, (), kw), state)
 
         def draw(state, _):

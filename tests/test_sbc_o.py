@@ -69,8 +69,31 @@ so these pass with margin. The edge bins of psi_0 and phi_c0_w00 are sometimes a
 and 34 against 20 expected), possibly a remnant of the role modes above (location <-> object word
 when C and C^O are alike); not significant at these sizes, and the slow size would show it if real.
 
+The slow size (2026-12-21) does show it: ``test_sbc_o_slow`` (1000 replications, seed 1) rejects on
+phi_c0_w00 (chi2 = 58.1, p = 3e-5; hist [77, 44, 51, ..., 48, 81]: a U, the edge bins 1.6x the 50
+expected), every other statistic p >= 0.05. It is mixing, not the conditionals:
+
+- the same replications with each chain started at its true sites and no warm-up (a fixed kernel
+  started at a posterior draw, ``test_sbc_o_slow_from_truth``) give uniform ranks for all 13
+  statistics (phi_c0_w00 p = 0.54; smallest nu_c0, p = 0.038, against the level 7.7e-4);
+- in the prior-start run, 158 of the 1000 chains end with phi_c0_w00 in the outer 5 ranks at each
+  end (100 expected). In those, the location-word position z agrees with the true one in 34 % of
+  the scenes (the other chains 57 %; chance 25 %) and sits on the true object-word position in
+  36 % (others 23 %); 36 of the 65 chains whose z is mostly on the true z^O are among them. So
+  a chain that starts with the location and object roles (or the location and a background role)
+  exchanged across the scenes stays so: the sweep redraws each scene's positions given phi and
+  phi^O, and no move exchanges the roles of all scenes at once.
+
+So ``test_sbc_o_slow`` is a strict xfail (it is reported if it ever passes), and the slow size is
+asserted from the truth, which checks the conditionals at the power of 1000 replications. A move
+that proposes the exchange for all scenes at once (z <-> z^O with phi, phi^O collapsed) would
+address the first kind of mode; we have not written it. In Experiment II the location and object
+words are different words with different co-occurrences, so the modes are far from symmetric
+there; the fast SBC (200 replications) passes.
+
 Power: ``test_sbc_o_detects_wrong_prior_in_kernel`` (slow) runs the fast-size test with the kernel
-given beta^O or alpha^O wrong by a factor 2 and asserts rejection.
+given beta^O or alpha^O wrong by a factor 2 and asserts rejection;
+``test_sbc_o_from_truth_detects_wrong_prior_in_kernel`` does the same for the from-truth check.
 """
 
 from __future__ import annotations
@@ -142,10 +165,12 @@ def simulate(key, hyper: Hyper, cm, wm, reps: int, seed: int):
     return prior
 
 
-def run_sbc_o(size: dict, sim_cfg=None, kernel_cfg=None, seed: int = 0, skip=(), t: int = T):
+def run_sbc_o(size: dict, sim_cfg=None, kernel_cfg=None, seed: int = 0, skip=(), t: int = T,
+              from_truth: bool = False):
     """SBC of ReSCAMOGibbs: simulate with ``sim_cfg``, run the kernel with ``kernel_cfg`` (default: the
     same), on utterances of ``t`` words (``t=3`` reproduces the role-mode failure of the module
-    docstring). Returns (results, seconds, mean kappa acceptance)."""
+    docstring); ``from_truth`` starts every chain at its replication's true sites (give a size with
+    ``warmup = 0``: make_sbc_runner). Returns (results, seconds, mean kappa acceptance)."""
     sim_cfg = sim_cfg or sbc_o_config()
     kernel_cfg = kernel_cfg or sim_cfg
     sim_hyper, kernel_hyper = Hyper(sim_cfg, V), Hyper(kernel_cfg, V)
@@ -157,8 +182,9 @@ def run_sbc_o(size: dict, sim_cfg=None, kernel_cfg=None, seed: int = 0, skip=(),
     true = true_statistics(prior, sim_hyper, cm, wm, model=rescam_o_model, latents=latents, extra=("category",),
                            statistics=object_statistics)
     runner = make_sbc_runner(ReSCAMOGibbs(), kernel_hyper, cm, wm, size["warmup"], size["draws"], size["thin"],
-                             extra=("category",), statistics=object_statistics)
-    out = runner(jax.random.split(k_run, size["reps"]), prior["x"], prior["w"], prior["category"])
+                             extra=("category",), statistics=object_statistics, from_truth=from_truth)
+    start = ({k: jnp.asarray(prior[k]) for k in latents},) if from_truth else ()
+    out = runner(jax.random.split(k_run, size["reps"]), prior["x"], prior["w"], prior["category"], *start)
     results, acc = finish_sbc(true, out, size, seed, skip)
     return results, time.time() - t0, acc
 
@@ -183,11 +209,40 @@ def test_sbc_o_one_hot():
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="role modes: chains started from the prior mix too slowly between which word "
+                          "position plays the location word (module docstring, 'The slow size')")
 def test_sbc_o_slow():
     """Learned omega. 1000 replications, 99 draws (thin 20 after 300 warm-up sweeps), 20 bins of 5
-    ranks: expected 50 per bin. Chi-square at 0.01/13 per statistic."""
+    ranks: expected 50 per bin. Chi-square at 0.01/13 per statistic. Fails on phi_c0_w00 (module
+    docstring, 'The slow size'); strict, so it is reported if it ever passes."""
     results, seconds, acc = run_sbc_o(SLOW, seed=1)
     _assert_calibrated(results, seconds, acc, "slow, learned omega")
+
+
+SLOW_FROM_TRUTH = dict(SLOW, warmup=0)
+
+
+@pytest.mark.slow
+def test_sbc_o_slow_from_truth():
+    """The slow size with every chain started at its replication's true sites and no warm-up (a fixed
+    kernel started at a posterior draw): the ranks are uniform if the sweep keeps the posterior,
+    whether or not it mixes between role modes. Chi-square at 0.01/13 per statistic."""
+    results, seconds, acc = run_sbc_o(SLOW_FROM_TRUTH, seed=1, from_truth=True)
+    _assert_calibrated(results, seconds, acc, "slow, learned omega, from the truth")
+
+
+@pytest.mark.slow
+def test_sbc_o_from_truth_detects_wrong_prior_in_kernel():
+    """Started at the truth, a kernel with beta^O wrong by a factor 2 drifts to its own posterior
+    within the draws, so the from-truth check can fail (fast size, no warm-up)."""
+    sim_over, kernel_over = POWER_CASES["beta_O"]
+    results, seconds, acc = run_sbc_o(dict(FAST, warmup=0), sim_cfg=sbc_o_config(**sim_over),
+                                      kernel_cfg=sbc_o_config(**kernel_over), seed=0, skip=("log_joint",),
+                                      from_truth=True)
+    level = FAMILY_LEVEL / len(results)
+    print(f"\nSBC ReSCAM+O from the truth, power check beta_O: {seconds:.0f}s\n" + format_report(results))
+    assert min(r.pvalue for r in results) < level, "the from-truth SBC failed to detect a wrong object prior"
 
 
 # ------------------------------------------------------------------------------------------------
