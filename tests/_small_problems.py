@@ -238,8 +238,11 @@ def make_sbc_runner(kernel, hyper: Hyper, cand_mask, word_mask, num_warmup: int,
 
     ``from_truth``: f takes one more argument, the true sites {name: [R, ...]}, and each chain starts
     there instead of at ``init``'s draw. With ``num_warmup = 0`` the chain is then a fixed kernel
-    started at a posterior draw, so its ranks are uniform if the kernel keeps the posterior,
-    however slowly it mixes: a check of the conditionals apart from the mixing."""
+    started at a posterior draw: if it keeps the posterior, every kept draw is a posterior draw too,
+    and a wrong conditional shows as drift away from the truth. The ranks are exactly uniform only
+    if the chain also mixes locally within the thinning (a slow random walk pushes the start's rank
+    towards a U, the arcsine law), so a pass says the conditionals are right and the local mixing
+    adequate, whatever the chain does between distant modes."""
 
     def run_one(key, x, w, *ev):
         if from_truth:

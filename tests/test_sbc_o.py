@@ -75,7 +75,9 @@ expected), every other statistic p >= 0.05. It is mixing, not the conditionals:
 
 - the same replications with each chain started at its true sites and no warm-up (a fixed kernel
   started at a posterior draw, ``test_sbc_o_slow_from_truth``) give uniform ranks for all 13
-  statistics (phi_c0_w00 p = 0.54; smallest nu_c0, p = 0.038, against the level 7.7e-4);
+  statistics (phi_c0_w00 p = 0.54; smallest nu_c0, p = 0.038, against the level 7.7e-4): a wrong
+  conditional would drift away from the truth (its power check below), and local mixing is
+  adequate (a slowly mixing chain would push these ranks towards a U too);
 - in the prior-start run, 158 of the 1000 chains end with phi_c0_w00 in the outer 5 ranks at each
   end (100 expected). In those, the location-word position z agrees with the true one in 34 % of
   the scenes (the other chains 57 %; chance 25 %) and sits on the true object-word position in
@@ -226,8 +228,9 @@ SLOW_FROM_TRUTH = dict(SLOW, warmup=0)
 @pytest.mark.slow
 def test_sbc_o_slow_from_truth():
     """The slow size with every chain started at its replication's true sites and no warm-up (a fixed
-    kernel started at a posterior draw): the ranks are uniform if the sweep keeps the posterior,
-    whether or not it mixes between role modes. Chi-square at 0.01/13 per statistic."""
+    kernel started at a posterior draw; make_sbc_runner): a wrong conditional would drift away from
+    the truth, while the role modes, which a chain started in the right one need not leave, do not
+    enter. Chi-square at 0.01/13 per statistic."""
     results, seconds, acc = run_sbc_o(SLOW_FROM_TRUTH, seed=1, from_truth=True)
     _assert_calibrated(results, seconds, acc, "slow, learned omega, from the truth")
 
