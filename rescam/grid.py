@@ -212,7 +212,8 @@ def _base_language(path: Path, ref: Any, data: dict) -> dict:
     if other.resolve() == path.resolve():
         raise ConfigError(f"{source}: names this file itself")
     other_data = _read_toml(other, source)
-    if "language" in other_data.get("experiment", {}):
+    other_table = other_data.get("experiment")
+    if isinstance(other_table, dict) and "language" in other_table:
         raise ConfigError(f"{source}: {other} takes its language from another file; name that file instead")
     base = other_data.get("language")
     if not isinstance(base, dict):

@@ -23,8 +23,8 @@ from typer.testing import CliRunner
 from _grid_trials import fake_trial
 from rescam.cli import app
 from rescam.config import ConfigError, RescamConfig
-from rescam.grid import (TRIAL_FN_ENV, Cell, _toml_value, cells, experiment_from_dict, experiment_to_toml,
-                         load_experiment, read_rows, run_grid)
+from rescam.grid import (TRIAL_FN_ENV, Cell, cells, experiment_from_dict, experiment_to_toml, load_experiment,
+                         read_rows, run_grid)
 from rescam.scenes.simulate import six_concepts_spec
 from rescam.trial import data_seed, trial_seed
 
@@ -84,11 +84,9 @@ def test_config_file_is_the_base_of_the_overrides(tmp_path):
     assert (exp.rescam.iterative.iterations, exp.rescam.iterative.chains) == (7, 2)
 
 
-def _language_file(path: Path, extra: str = "") -> Path:
-    spec = six_concepts_spec().model_dump(mode="json", exclude_none=True)
-    lines = ["[experiment]", *(f"{k} = {json.dumps(v)}" for k, v in _table().items()), extra, "[language]",
-             *(f"{k} = {_toml_value(v)}" for k, v in spec.items())]
-    path.write_text("\n".join(lines) + "\n")
+def _language_file(path: Path) -> Path:
+    exp = experiment_from_dict({"experiment": _table(), "language": six_concepts_spec().model_dump(mode="json")})
+    path.write_text(experiment_to_toml(exp))
     return path
 
 
