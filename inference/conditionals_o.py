@@ -1,6 +1,8 @@
 """Full conditionals of ReSCAM+O (eqs. 17-23) on top of ReSCAM's (:mod:`.conditionals`).
 
-The sweep of :class:`rescam.inference.kernel_o.ReSCAMOGibbs`:
+The sweep of :class:`rescam.inference.kernel_o.ReSCAMOGibbs` (after the role-exchange moves of
+:mod:`.role_moves`, when ``inference.role_moves`` is on; they sum out phi, psi and phi^O, which step 1
+redraws at once):
 
 1. every ReSCAM parameter by :func:`~.conditionals.update_parameters`, on the words with the
    object-word positions masked out (so psi, eq. 12, counts neither the location nor the object

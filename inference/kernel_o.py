@@ -4,7 +4,10 @@
 the model: its state holds every ReSCAM site plus ``nu_O``, ``phi_O``, ``C_O``, ``z_O`` (and
 ``omega`` when omega is learned, ``priors.objects.omega`` a number), and one ``sample`` call is
 the sweep of :mod:`rescam.inference.conditionals_o`. Warm-up adaptation, the held distance start,
-vectorised chains and word lists are the ReSCAM kernel's.
+vectorised chains and word lists are the ReSCAM kernel's. With ``inference.role_moves`` (the
+default) each sweep starts with the role-exchange moves of :mod:`.role_moves`, which exchange the
+location, object and concept-independent word roles of all scenes at once; the sweep's conjugate
+draws of phi, psi and phi^O, which those moves sum out, follow them at once.
 
 References: Sagara et al., sections 4.2-4.3; van Dyk & Park (2008), *Partially collapsed Gibbs
 samplers* (steps that sum latents out are followed by exact draws of those latents).
@@ -41,6 +44,7 @@ from rescam.models.rescam_o import omega_learned, rescam_o_model
 from .conditionals import update_parameters
 from .conditionals_o import DataO, as_data, draw_object_parameters, object_word_mask, update_discrete_o
 from .kernel import ReSCAMGibbs, _occupied, data_from_kwargs
+from .role_moves import exchange_roles
 
 __all__ = ["ReSCAMOGibbs", "data_o_from_kwargs"]
 
@@ -85,6 +89,11 @@ class ReSCAMOGibbs(ReSCAMGibbs):
         return (sites, *rest)
 
     def _sweep(self, key, sites, log_step, start, i, data: DataO, hyper: Hyper):
+        if hyper.cfg.inference.role_moves:
+            # phi, psi and phi^O are summed out by the moves and redrawn right below (role_moves.py);
+            # the key is split off first so that without the moves the draws are those of before
+            key, k_roles = jax.random.split(key)
+            sites, _ = exchange_roles(k_roles, data, sites, hyper)
         k1, k2, k3 = jax.random.split(key, 3)
         # psi (eq. 12) counts neither the location word nor the object word
         masked = as_data(object_word_mask(data, sites["z"], sites["z_O"]))

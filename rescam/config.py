@@ -186,6 +186,9 @@ class InferenceSettings(_Strict):
     # a chain's first partition C: a draw of eq. (8)'s CRP ("prior"), or every scene at a uniform one
     # of the model.s_max labels ("spread", overdispersed; inference/kernel.py::initial_partition)
     init_partition: Literal["prior", "spread"] = "prior"
+    # ReSCAM+O only: start each sweep with the moves that exchange the word roles of all scenes at
+    # once (location <-> object <-> concept-independent; inference/role_moves.py). Not in the paper.
+    role_moves: bool = True
     seed: Annotated[int, Field(ge=0)] = 0
 
 

@@ -130,7 +130,11 @@ def test_shipped_configs():
     exp2 = load_experiment(REPO / "configs/experiment2.toml")
     assert exp2.experiment.methods == ["rescam", "rescam+o"] and len(cells(exp2)) == 500
     assert exp2.language.object_words == ("terebi", "seNpuuki", "sukuriiN", "tsukue", "pasokoN")
-    assert exp2.language.function_words == ("no", "yori") and exp2.rescam == RescamConfig()
+    assert exp2.language.function_words == ("no", "yori")
+    # the paper's settings, but without the role-exchange moves, which the stored grid predates
+    assert not exp2.rescam.inference.role_moves
+    with_moves = exp2.rescam.inference.model_copy(update={"role_moves": True})
+    assert exp2.rescam.model_copy(update={"inference": with_moves}) == RescamConfig()
     madeup = load_experiment(REPO / "configs/experiment2_madeup.toml")
     assert not set(madeup.language.object_words) & set(exp2.language.object_words)
 

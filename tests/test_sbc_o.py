@@ -6,21 +6,20 @@ categories, the paper's priors otherwise (CRP alpha = 1, alpha^O = 1, beta^O = 0
 learn omega (``priors.objects.omega = 1.0``: each omega_k ~ Dir(1, 1, 1)), so omega's conjugate draw
 is checked too; one run uses the one-hot omega of section 6.1.
 
-Why T = 4 and not 3: with three words every scene has exactly one location, one object and one
-background word, and the three word distributions have the same Dir(0.1) prior, so the posterior is
-(near-)symmetric under permuting the ROLES of the words (which position is z^R / z^O / psi's,
-jointly with phi <-> phi^O <-> psi); exactly so when C and C^O are constant. The kernel has no move
-that permutes roles across all scenes at once, so a chain stays in the role assignment warm-up
-found. With T = 3 this SBC rejected on psi_0 (seed 0: chi2 = 37.6, p = 2e-5, a U-shaped histogram
-[37, 15, 19, 15, 8, 15, 21, 16, 19, 35]; warm-up 1500 instead of 200: p = 1e-4, so not a warm-up
-length problem). In the extreme-rank replications the chain's background-word position agreed with
-the truth's in 32% of scenes (chance: 33%; other replications 53%), with psi sitting on other words
-than the true psi; the same chains started AT the true state (which the kernel must leave
-distributed as the posterior) gave uniform psi_0 ranks (p ~ 0.65) and kept psi's prior marginal,
-so the conditionals keep the posterior and the failure is mixing between role modes. It is a limit
-of the kernel on utterances with one word per role, not of this test. Two background words per
-scene (T = 4) make psi's role distinct; then the extreme-rank replications agree with the truth's
-positions as often as the others do.
+Role modes, and why the kernel has role-exchange moves: with three words every scene has exactly
+one location, one object and one background word, and the three word distributions have the same
+Dir(0.1) prior, so the posterior is (near-)symmetric under permuting the ROLES of the words (which
+position is z^R / z^O / psi's, jointly with phi <-> phi^O <-> psi); exactly so when C and C^O are
+constant. A sweep that redraws each scene's positions given phi, phi^O and psi stays in the role
+assignment warm-up found. Without the moves of inference/role_moves.py (``inference.role_moves =
+false``) the T = 3 SBC rejected on psi_0 (seed 0, fast size: chi2 = 35.0, p = 6e-5, a U-shaped
+histogram [36, 17, 14, 16, 10, 13, 22, 15, 23, 34]; warm-up 1500 instead of 200: p = 1e-4, so not a
+warm-up length problem), while the same chains started AT the true state gave uniform ranks: the
+conditionals kept the posterior and the failure was mixing between role modes. The moves exchange
+the roles of all scenes at once with phi, phi^O and psi summed out; with them the same T = 3 run
+passes (all 13 statistics p >= 0.13; ``test_sbc_o_three_words``), and ``test_sbc_o_three_words_
+without_role_moves`` (slow) keeps the rejection as the evidence of what they fix. The main runs
+use T = 4 (two background words, as in Experiment II's utterances).
 
 Data of each replication: every site and (x, w, o) from the prior with
 ``numpyro.infer.Predictive(rescam_o_model)`` (``category=None``, so the reference's recognition
@@ -62,36 +61,22 @@ test_sbc.py (there, thin 5 left a median lag-1 autocorrelation of 0.24 on n_occu
 it). Residual autocorrelation makes the draws slightly less than exchangeable with the truth, which
 can only push the rank histogram towards a U shape (over-dispersed ranks at the ends).
 
-Outcomes (2 busy CPU cores; statistic with the smallest p): fast, learned omega, seed 0: all p >= 0.05
-(phi_c0_w00), about 80 s with compilation; same size with 400 replications, seed 2: all p >= 0.13; one-hot
-omega, seed 0: all p >= 0.036 (nu_O_c0). The per-statistic level is 7.7e-4 (8.3e-4 with one-hot omega),
-so these pass with margin. The edge bins of psi_0 and phi_c0_w00 are sometimes a little high (e.g. 26
-and 34 against 20 expected), possibly a remnant of the role modes above (location <-> object word
-when C and C^O are alike); not significant at these sizes, and the slow size would show it if real.
+Outcomes with the role-exchange moves (2026-12-21, 2 busy CPU cores; statistic with the smallest
+p): fast, learned omega, seed 0: all p >= 0.065 (n_occupied), about 100 s with compilation; one-hot
+omega, seed 0: all p >= 0.12 (nu_c0); T = 3, seed 0: all p >= 0.13 (omega_c0_o0). The per-statistic
+level is 7.7e-4 (8.3e-4 with one-hot omega). Before the moves the same fast runs gave all p >= 0.05
+(phi_c0_w00) and >= 0.036 (nu_O_c0), with the edge bins of psi_0 and phi_c0_w00 sometimes a little
+high (e.g. 26 and 34 against 20 expected): the role modes, which the slow size then showed.
 
-The slow size (2026-12-21) does show it: ``test_sbc_o_slow`` (1000 replications, seed 1) rejects on
-phi_c0_w00 (chi2 = 58.1, p = 3e-5; hist [77, 44, 51, ..., 48, 81]: a U, the edge bins 1.6x the 50
-expected), every other statistic p >= 0.05. It is mixing, not the conditionals:
-
-- the same replications with each chain started at its true sites and no warm-up (a fixed kernel
-  started at a posterior draw, ``test_sbc_o_slow_from_truth``) give uniform ranks for all 13
-  statistics (phi_c0_w00 p = 0.54; smallest nu_c0, p = 0.038, against the level 7.7e-4): a wrong
-  conditional would drift away from the truth (its power check below), and local mixing is
-  adequate (a slowly mixing chain would push these ranks towards a U too);
-- in the prior-start run, 158 of the 1000 chains end with phi_c0_w00 in the outer 5 ranks at each
-  end (100 expected). In those, the location-word position z agrees with the true one in 34 % of
-  the scenes (the other chains 57 %; chance 25 %) and sits on the true object-word position in
-  36 % (others 23 %); 36 of the 65 chains whose z is mostly on the true z^O are among them. So
-  a chain that starts with the location and object roles (or the location and a background role)
-  exchanged across the scenes stays so: the sweep redraws each scene's positions given phi and
-  phi^O, and no move exchanges the roles of all scenes at once.
-
-So ``test_sbc_o_slow`` is a strict xfail (it is reported if it ever passes), and the slow size is
-asserted from the truth, which checks the conditionals at the power of 1000 replications. A move
-that proposes the exchange for all scenes at once (z <-> z^O with phi, phi^O collapsed) would
-address the first kind of mode; we have not written it. In Experiment II the location and object
-words are different words with different co-occurrences, so the modes are far from symmetric
-there; the fast SBC (200 replications) passes.
+The slow size (1000 replications, seed 1) showed the same limit at T = 4 before the moves: it
+rejected on phi_c0_w00 (chi2 = 58.1, p = 3e-5; hist [77, 44, 51, ..., 48, 81]: a U, the edge bins
+1.6x the 50 expected), every other statistic p >= 0.05. The chains with edge ranks held the
+location and object (or a background) roles exchanged (their z on the true z^O in 36 % of scenes,
+against 23 % for the others), and the same replications started at their true sites
+(``test_sbc_o_slow_from_truth``) were uniform in all 13 statistics. With the role-exchange moves
+``test_sbc_o_slow`` passes: every statistic p >= 0.028 (phi_c0_w00, hist [72, 47, 36, ..., 61, 56];
+level 7.7e-4), 300 s on 2 busy cores (2026-12-21). The from-truth run stays: it checks the
+conditionals at the power of 1000 replications whatever the mixing between modes.
 
 Power: ``test_sbc_o_detects_wrong_prior_in_kernel`` (slow) runs the fast-size test with the kernel
 given beta^O or alpha^O wrong by a factor 2 and asserts rejection;
@@ -210,14 +195,30 @@ def test_sbc_o_one_hot():
     _assert_calibrated(results, seconds, acc, "fast, one-hot omega")
 
 
+def test_sbc_o_three_words():
+    """T = 3 (one word per role), where the posterior is near-symmetric under exchanging the roles
+    across scenes: calibrated only because the kernel's role-exchange moves cross between those
+    modes (module docstring). Fast size, learned omega, chi-square at 0.01/13 per statistic."""
+    results, seconds, acc = run_sbc_o(FAST, seed=0, t=3)
+    _assert_calibrated(results, seconds, acc, "fast, learned omega, three words")
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="role modes: chains started from the prior mix too slowly between which word "
-                          "position plays the location word (module docstring, 'The slow size')")
+def test_sbc_o_three_words_without_role_moves():
+    """The same run with ``inference.role_moves = false`` must reject (on psi_0, p = 6e-5 at seed 0):
+    the evidence that the moves, not luck, make the T = 3 run pass."""
+    cfg = sbc_o_config(**{"inference.role_moves": False})
+    results, seconds, acc = run_sbc_o(FAST, sim_cfg=cfg, seed=0, t=3)
+    level = FAMILY_LEVEL / len(results)
+    print(f"\nSBC ReSCAM+O three words without role moves: {seconds:.0f}s\n" + format_report(results))
+    assert min(r.pvalue for r in results) < level, "without role moves the T = 3 SBC no longer rejects"
+
+
+@pytest.mark.slow
 def test_sbc_o_slow():
     """Learned omega. 1000 replications, 99 draws (thin 20 after 300 warm-up sweeps), 20 bins of 5
-    ranks: expected 50 per bin. Chi-square at 0.01/13 per statistic. Fails on phi_c0_w00 (module
-    docstring, 'The slow size'); strict, so it is reported if it ever passes."""
+    ranks: expected 50 per bin. Chi-square at 0.01/13 per statistic. Failed on phi_c0_w00 before the
+    role-exchange moves (module docstring, 'The slow size')."""
     results, seconds, acc = run_sbc_o(SLOW, seed=1)
     _assert_calibrated(results, seconds, acc, "slow, learned omega")
 
@@ -254,10 +255,10 @@ def test_sbc_o_from_truth_detects_wrong_prior_in_kernel():
 POWER_CASES = {
     # beta^O = 0.2 in the kernel, data from 0.1 (a factor 2): the 20 object words spread over
     # K x V = 18 cells, so the prior carries much of phi^O's posterior. Seed 0: phi_O_c0_wo0
-    # chi2 = 83.9 (p ~ 1e-14); with beta^O = 0.5, chi2 = 471.
+    # chi2 = 82.4 (p ~ 1e-13; 83.9 before the role-exchange moves); with beta^O = 0.5, chi2 = 471.
     "beta_O": ({}, {"priors.objects.beta_O": 0.2}),
     # alpha^O = 2 in the kernel, data from 1: nu^O | C^O ~ Dir(alpha^O + counts of 20 scenes). Seed 0:
-    # nu_O_c0 chi2 = 47.2 (p ~ 4e-7); with alpha^O = 4, chi2 = 185.
+    # nu_O_c0 chi2 = 49.5 (p ~ 1e-7; 47.2 before the role-exchange moves); with alpha^O = 4, chi2 = 185.
     "alpha_O": ({}, {"priors.objects.alpha_O": 2.0}),
 }
 

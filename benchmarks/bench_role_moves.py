@@ -1,0 +1,104 @@
+"""What the role-exchange moves (inference/role_moves.py) cost a ReSCAM+O fit.
+
+The fits of one Algorithm 1 iteration of ``--method rescam+o``: Experiment II scenes (seed 321),
+their transcripts as K = 10 word lists (padded as Algorithm 1 pads them), 1 chain, Table 8's 50 + 100
+sweeps, through the jitted driver ``fit.run_chains``, with ``inference.role_moves`` on and off. Each
+setting is fitted once first (compilation, persistent cache), then ``--repeats`` timed fits of each,
+alternating, so both see the same machine load. Prints a Markdown table of the medians and their
+ratio, and the share of sweeps in which each move was accepted (mean over lists and draws).
+
+    .venv/bin/python benchmarks/bench_role_moves.py [--repeats 5] [--candidates 3 20] [--out FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+
+def _setup(candidates: int, lists: int, role_moves: bool):
+    from rescam.config import load_config
+    from rescam.inference.iterative import _with_chains, padded_arrays
+    from rescam.scenes.simulate import simulate_experiment2
+
+    cfg = load_config(overrides={"inference": {"role_moves": role_moves}})
+    cfg = _with_chains(cfg, 1)
+    scenes = simulate_experiment2(candidates, seed=321)
+    words = [sc.utterance.transcript.split() for sc in scenes.scenes]
+    ids, mask, vocabs = padded_arrays([words] * lists, cfg)
+    return scenes.to_arrays(), cfg, dict(words=ids, word_mask=mask, vocab_size=len(vocabs[0]))
+
+
+def _acceptance(arrays, cfg, kw) -> list[float]:
+    """Share of (list, draw) in which each move is accepted, replaying the moves on the fit's draws
+    (the kernel does not keep its flags)."""
+    import jax
+    import jax.numpy as jnp
+
+    from rescam.inference.conditionals_o import DataO
+    from rescam.inference.fit import fit
+    from rescam.inference.role_moves import exchange_roles
+    from rescam.models.rescam import Hyper
+
+    f = fit(arrays, cfg, seed=99, driver="scan", model="rescam+o", **kw)
+    hyper = Hyper(cfg, kw["vocab_size"])
+    s = {k: np.asarray(v)[0] for k, v in f.samples.items()}          # [draws, L, ...] of the one chain
+    flags = []
+    for lst in range(kw["words"].shape[0]):
+        data = DataO(None, None, None, jnp.asarray(kw["words"][lst]), jnp.asarray(kw["word_mask"][lst]), None)
+        sites = {k: jnp.asarray(s[k][:, lst]) for k in ("C", "C_O", "z", "z_O")}
+        keys = jax.random.split(jax.random.PRNGKey(lst), sites["z"].shape[0])
+        run = jax.vmap(lambda k, c, co, z, zo: exchange_roles(k, data, dict(C=c, C_O=co, z=z, z_O=zo), hyper)[1])
+        flags.append(np.asarray(run(keys, sites["C"], sites["C_O"], sites["z"], sites["z_O"])))
+    return np.concatenate(flags).mean(0).tolist()
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--candidates", type=int, nargs="+", default=[3, 20])
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args(argv)
+    from rescam.inference.fit import fit
+
+    rows = []
+    for j in args.candidates:
+        setups = {on: _setup(j, 10, on) for on in (True, False)}
+        run = {on: (lambda on=on, s=0: fit(setups[on][0], setups[on][1], seed=s, driver="scan", model="rescam+o",
+                                           **setups[on][2])) for on in setups}
+        for on in run:
+            run[on]()                                   # compile / load once
+        times = {on: [] for on in run}
+        for r in range(args.repeats):
+            for on in run:
+                start = time.perf_counter()
+                run[on](s=r + 1)
+                times[on].append(time.perf_counter() - start)
+        t_on, t_off = np.median(times[True]), np.median(times[False])
+        acc = _acceptance(*setups[True])
+        rows.append((j, t_off, t_on, t_on / t_off, acc))
+        n_scenes = setups[True][0].x.shape[0]
+        print(f"J = {j}: off {t_off:.3f} s, on {t_on:.3f} s", flush=True)
+    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    lines = ["## ReSCAM+O fit with and without the role-exchange moves\n",
+             f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC; {platform.machine()}, {os.cpu_count()} cores; "
+             f"load average {load}; Experiment II scenes (seed 321, {n_scenes} scenes), transcripts as 10 lists, "
+             f"1 chain, 50 + 100 sweeps, median of {args.repeats} fits each\n",
+             "| J | role_moves = false [s] | role_moves = true [s] | ratio | accepted: location-object, "
+             "location-other, object-other |", "|---|---|---|---|---|"]
+    lines += [f"| {j} | {a:.3f} | {b:.3f} | {r:.2f}x | {', '.join(f'{x:.3f}' for x in acc)} |"
+              for j, a, b, r, acc in rows]
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if args.out:
+        args.out.write_text(text)
+
+
+if __name__ == "__main__":
+    main()
