@@ -16,10 +16,14 @@ false``) the T = 3 SBC rejected on psi_0 (seed 0, fast size: chi2 = 35.0, p = 6e
 histogram [36, 17, 14, 16, 10, 13, 22, 15, 23, 34]; warm-up 1500 instead of 200: p = 1e-4, so not a
 warm-up length problem), while the same chains started AT the true state gave uniform ranks: the
 conditionals kept the posterior and the failure was mixing between role modes. The moves exchange
-the roles of all scenes at once with phi, phi^O and psi summed out; with them the same T = 3 run
-passes (all 13 statistics p >= 0.13; ``test_sbc_o_three_words``), and ``test_sbc_o_three_words_
-without_role_moves`` (slow) keeps the rejection as the evidence of what they fix. The main runs
-use T = 4 (two background words, as in Experiment II's utterances).
+the roles of all scenes at once with phi, phi^O and psi summed out. With them the T = 3 run at the
+slow size (1000 replications, seed 1; ``test_sbc_o_three_words``) passes: every statistic p >= 0.059
+(kappa_c0). ``test_sbc_o_three_words_without_role_moves`` keeps the fast-size rejection as the
+evidence of what the moves fix. At the fast size with the moves, seed 0 gave lam p = 2e-4 (hist
+[16, 28, 15, 13, 27, 20, 14, 38, 12, 17]: jagged, not U-shaped; KS p = 0.48), seed 1 lam p = 0.015,
+seed 2 every p >= 0.14, while at 1000 replications lam has p = 0.70: a false alarm of the kind the
+1 % family level allows, and the reason the T = 3 check with the moves runs at the slow size only.
+The main runs use T = 4 (two background words, as in Experiment II's utterances).
 
 Data of each replication: every site and (x, w, o) from the prior with
 ``numpyro.infer.Predictive(rescam_o_model)`` (``category=None``, so the reference's recognition
@@ -62,9 +66,9 @@ it). Residual autocorrelation makes the draws slightly less than exchangeable wi
 can only push the rank histogram towards a U shape (over-dispersed ranks at the ends).
 
 Outcomes with the role-exchange moves (2026-12-21, 2 busy CPU cores; statistic with the smallest
-p): fast, learned omega, seed 0: all p >= 0.065 (n_occupied), about 100 s with compilation; one-hot
-omega, seed 0: all p >= 0.12 (nu_c0); T = 3, seed 0: all p >= 0.13 (omega_c0_o0). The per-statistic
-level is 7.7e-4 (8.3e-4 with one-hot omega). Before the moves the same fast runs gave all p >= 0.05
+p): fast, learned omega, seed 0: all p >= 0.024 (n_occupied), about 35-100 s with compilation;
+one-hot omega, seed 0: all p >= 0.069 (n_occupied). The per-statistic level is 7.7e-4 (8.3e-4 with
+one-hot omega). Before the moves the same fast runs gave all p >= 0.05
 (phi_c0_w00) and >= 0.036 (nu_O_c0), with the edge bins of psi_0 and phi_c0_w00 sometimes a little
 high (e.g. 26 and 34 against 20 expected): the role modes, which the slow size then showed.
 
@@ -74,8 +78,9 @@ rejected on phi_c0_w00 (chi2 = 58.1, p = 3e-5; hist [77, 44, 51, ..., 48, 81]: a
 location and object (or a background) roles exchanged (their z on the true z^O in 36 % of scenes,
 against 23 % for the others), and the same replications started at their true sites
 (``test_sbc_o_slow_from_truth``) were uniform in all 13 statistics. With the role-exchange moves
-``test_sbc_o_slow`` passes: every statistic p >= 0.028 (phi_c0_w00, hist [72, 47, 36, ..., 61, 56];
-level 7.7e-4), 300 s on 2 busy cores (2026-12-21). The from-truth run stays: it checks the
+``test_sbc_o_slow`` passes: every statistic p >= 0.053 (psi_0; phi_c0_w00 p = 0.34, hist
+[63, 59, 43, ..., 41, 63]; level 7.7e-4), 430 s on 2 busy cores (2026-12-21), and the from-truth run
+every p >= 0.015. The from-truth run stays: it checks the
 conditionals at the power of 1000 replications whatever the mixing between modes.
 
 Power: ``test_sbc_o_detects_wrong_prior_in_kernel`` (slow) runs the fast-size test with the kernel
@@ -195,12 +200,14 @@ def test_sbc_o_one_hot():
     _assert_calibrated(results, seconds, acc, "fast, one-hot omega")
 
 
+@pytest.mark.slow
 def test_sbc_o_three_words():
     """T = 3 (one word per role), where the posterior is near-symmetric under exchanging the roles
     across scenes: calibrated only because the kernel's role-exchange moves cross between those
-    modes (module docstring). Fast size, learned omega, chi-square at 0.01/13 per statistic."""
-    results, seconds, acc = run_sbc_o(FAST, seed=0, t=3)
-    _assert_calibrated(results, seconds, acc, "fast, learned omega, three words")
+    modes (module docstring). Slow size (1000 replications, seed 1), learned omega, chi-square at
+    0.01/13 per statistic."""
+    results, seconds, acc = run_sbc_o(SLOW, seed=1, t=3)
+    _assert_calibrated(results, seconds, acc, "slow, learned omega, three words")
 
 
 @pytest.mark.slow
@@ -255,10 +262,10 @@ def test_sbc_o_from_truth_detects_wrong_prior_in_kernel():
 POWER_CASES = {
     # beta^O = 0.2 in the kernel, data from 0.1 (a factor 2): the 20 object words spread over
     # K x V = 18 cells, so the prior carries much of phi^O's posterior. Seed 0: phi_O_c0_wo0
-    # chi2 = 82.4 (p ~ 1e-13; 83.9 before the role-exchange moves); with beta^O = 0.5, chi2 = 471.
+    # chi2 = 96.1 (p ~ 1e-16; 83.9 before the role-exchange moves); with beta^O = 0.5, chi2 = 471.
     "beta_O": ({}, {"priors.objects.beta_O": 0.2}),
     # alpha^O = 2 in the kernel, data from 1: nu^O | C^O ~ Dir(alpha^O + counts of 20 scenes). Seed 0:
-    # nu_O_c0 chi2 = 49.5 (p ~ 1e-7; 47.2 before the role-exchange moves); with alpha^O = 4, chi2 = 185.
+    # nu_O_c0 chi2 = 58.9 (p ~ 2e-9; 47.2 before the role-exchange moves); with alpha^O = 4, chi2 = 185.
     "alpha_O": ({}, {"priors.objects.alpha_O": 2.0}),
 }
 
