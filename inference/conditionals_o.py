@@ -37,7 +37,7 @@ from rescam.models.rescam import Hyper
 from .conditionals import TINY, Data, _dirichlet, crp_gibbs, log_reference_table, nu_collapsed_mh
 
 __all__ = ["DataO", "log_object_table", "log_word_pair_table", "log_word_marginal", "object_word_mask",
-           "draw_object_parameters", "draw_scene_latents", "update_discrete_o", "object_words"]
+           "object_word_counts", "draw_object_parameters", "draw_scene_latents", "update_discrete_o", "object_words"]
 
 
 class DataO(NamedTuple):
@@ -162,14 +162,20 @@ def object_words(data: DataO, z, z_o):
     return w, z_o != z
 
 
+def object_word_counts(data: DataO, c_o, z, z_o, num_categories: int, vocab_size: int):
+    """Counts of each category's object words [K, V] (eq. 22's conjugate update; a one-word
+    utterance, z^O = z^R, has none)."""
+    w_o, has = object_words(data, z, z_o)
+    return jnp.zeros((num_categories, vocab_size), jnp.float32).at[c_o, w_o].add(has.astype(jnp.float32))
+
+
 def draw_object_parameters(key, data: DataO, sites: dict, hyper: Hyper) -> dict:
     """phi^O (eq. 22), nu^O (eq. 19) and, when learned, omega (eq. 17): conjugate Dirichlet draws."""
     po = hyper.cfg.priors.objects
     k = po.categories
     c_o, pi = sites["C_O"], sites["pi"]
-    w_o, has = object_words(data, sites["z"], sites["z_O"])
     k1, k2, k3 = jax.random.split(key, 3)
-    counts = jnp.zeros((k, hyper.vocab_size), jnp.float32).at[c_o, w_o].add(has.astype(jnp.float32))
+    counts = object_word_counts(data, c_o, sites["z"], sites["z_O"], k, hyper.vocab_size)
     out = dict(sites, phi_O=_dirichlet(k1, po.beta_O + counts).astype(jnp.float32),
                nu_O=_dirichlet(k2, po.alpha_O + jnp.zeros(k, jnp.float32).at[c_o].add(1.0)).astype(jnp.float32))
     if "omega" in sites:

@@ -58,6 +58,9 @@ from jax.scipy.special import gammaln
 from rescam.models.distributions import inverse_cdf_categorical
 from rescam.models.rescam import Hyper
 
+from .conditionals import phi_concentration, psi_concentration
+from .conditionals_o import DataO, as_data, object_word_counts, object_word_mask
+
 __all__ = ["MOVES", "dirichlet_multinomial_logp", "role_counts", "log_collapsed_words", "propose_exchange",
            "exchange_roles"]
 
@@ -74,26 +77,21 @@ def dirichlet_multinomial_logp(counts, beta):
             + jnp.sum(gammaln(beta + counts) - gammaln(beta), axis=-1))
 
 
-def role_counts(words, word_mask, c, c_o, z, z_o, num_concepts: int, num_categories: int, vocab_size: int):
-    """Word counts of the three roles: location words per concept [S, V] (eq. 11), object words per
-    category [K, V] (eq. 22; none where z^O = z^R, a one-word utterance) and every other word [V]
-    (eq. 12)."""
-    pos = jnp.arange(words.shape[1])
-    at_z = (pos == z[:, None]) & word_mask
-    at_o = (pos == z_o[:, None]) & (z_o != z)[:, None] & word_mask
-    other = word_mask & ~at_z & ~at_o
-    f32 = jnp.float32
-    loc = jnp.zeros((num_concepts, vocab_size), f32).at[c[:, None], words].add(at_z.astype(f32))
-    obj = jnp.zeros((num_categories, vocab_size), f32).at[c_o[:, None], words].add(at_o.astype(f32))
-    rest = jnp.zeros(vocab_size, f32).at[words].add(other.astype(f32))
+def role_counts(data: DataO, c, c_o, z, z_o, hyper: Hyper):
+    """Word counts of the three roles, the same counts the sweep's conjugate draws use: location
+    words per concept [S, V] (eq. 11), object words per category [K, V] (eq. 22) and every other
+    word [V] (eq. 12)."""
+    s, k, v = hyper.s_max, hyper.cfg.priors.objects.categories, hyper.vocab_size
+    loc = phi_concentration(as_data(data), c, z, s, v, 0.0)
+    obj = object_word_counts(data, c_o, z, z_o, k, v)
+    rest = psi_concentration(as_data(object_word_mask(data, z, z_o)), z, 0.0, v)
     return loc, obj, rest
 
 
-def log_collapsed_words(words, word_mask, c, c_o, z, z_o, hyper: Hyper):
+def log_collapsed_words(data: DataO, c, c_o, z, z_o, hyper: Hyper):
     """log p(w | C^R, C^O, z^R, z^O) with phi, phi^O and psi summed out (eqs. 11-12, 20-22)."""
     pr = hyper.cfg.priors
-    loc, obj, rest = role_counts(words, word_mask, c, c_o, z, z_o, hyper.s_max, pr.objects.categories,
-                                 hyper.vocab_size)
+    loc, obj, rest = role_counts(data, c, c_o, z, z_o, hyper)
     return (jnp.sum(dirichlet_multinomial_logp(loc, pr.words.beta_R))
             + jnp.sum(dirichlet_multinomial_logp(obj, pr.objects.beta_O))
             + dirichlet_multinomial_logp(rest, pr.words.beta_psi))
@@ -124,15 +122,14 @@ def exchange_roles(key, data, sites: dict, hyper: Hyper):
     """The three moves of the module docstring in turn, each accepted or rejected for all scenes
     together. Returns the sites with new z, z_O and the acceptance flag of each move [3]. phi,
     phi^O and psi are left as they were: the caller must redraw them next (module docstring)."""
-    words, mask = data.words, data.word_mask
     c, c_o = sites["C"], sites["C_O"]
     z, z_o = sites["z"], sites["z_O"]
-    current = log_collapsed_words(words, mask, c, c_o, z, z_o, hyper)
+    current = log_collapsed_words(data, c, c_o, z, z_o, hyper)
     flags = []
     for move, k in enumerate(jax.random.split(key, len(MOVES))):
         k_prop, k_acc = jax.random.split(k)
-        new_z, new_o = propose_exchange(k_prop, mask, z, z_o, move)
-        proposed = log_collapsed_words(words, mask, c, c_o, new_z, new_o, hyper)
+        new_z, new_o = propose_exchange(k_prop, data.word_mask, z, z_o, move)
+        proposed = log_collapsed_words(data, c, c_o, new_z, new_o, hyper)
         accept = jnp.log(jax.random.uniform(k_acc)) < proposed - current
         z, z_o = jnp.where(accept, new_z, z), jnp.where(accept, new_o, z_o)
         current = jnp.where(accept, proposed, current)

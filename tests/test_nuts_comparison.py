@@ -90,6 +90,18 @@ def simulate(seed=0):
 # ------------------------------------------------------------------------------------------------
 # the independent model
 # ------------------------------------------------------------------------------------------------
+def log_reference(x, mu, lam, nu, kappa):
+    """log p(x_n, pi_n = j | C_n = s) by hand (eqs. 2, 7): N(l | mu, 1/lam) vM(theta | nu_s, kappa_s)
+    for the reference j, the uniform density for the other candidate (J = 2: it is 1 - j), and
+    1/J -> [N, J, S]."""
+    l, t = x[..., 0], x[..., 1]  # [N, J]
+    log_norm = -0.5 * jnp.log(2 * jnp.pi / lam) - 0.5 * lam * (l - mu) ** 2  # [N, J]
+    log_vm = (kappa * jnp.cos(t[..., None] - nu) - jnp.log(2 * jnp.pi)
+              - (jnp.log(jax.scipy.special.i0e(kappa)) + kappa))  # [N, J, S]; log I0 = log i0e + kappa
+    log_unif = jnp.where((l >= 0) & (l <= E_MAX), -jnp.log(E_MAX * 2 * jnp.pi), -jnp.inf)  # [N, J]
+    return log_norm[..., None] + log_vm + log_unif[:, ::-1, None] - jnp.log(J)
+
+
 def hand_model(x, w, pr):
     """Paper eqs. (2)-(13) with explicit mixture weights and C, pi, z summed out by hand."""
     weights = numpyro.sample("weights", dist.Dirichlet(jnp.full(S, CONC)))
@@ -102,16 +114,7 @@ def hand_model(x, w, pr):
         phi = numpyro.sample("phi", dist.Dirichlet(jnp.full(V, BETA)))
     psi = numpyro.sample("psi", dist.Dirichlet(jnp.full(V, BETA)))
 
-    l, t = x[..., 0], x[..., 1]  # [N, J]
-    # reference candidate j of scene n under concept s: N(l | mu, 1/lam) vM(t | nu_s, kappa_s)
-    log_norm = -0.5 * jnp.log(2 * jnp.pi / lam) - 0.5 * lam * (l - mu) ** 2  # [N, J]
-    log_vm = (kappa * jnp.cos(t[..., None] - nu) - jnp.log(2 * jnp.pi)
-              - (jnp.log(jax.scipy.special.i0e(kappa)) + kappa))  # [N, J, S]; log I0 = log i0e + kappa
-    log_unif = jnp.where((l >= 0) & (l <= E_MAX), -jnp.log(E_MAX * 2 * jnp.pi), -jnp.inf)  # [N, J]
-    # J = 2: the other candidate is 1 - j
-    log_other = log_unif[:, ::-1]
-    log_ref = log_norm[..., None] + log_vm + log_other[..., None] - jnp.log(J)  # [N, J, S]
-    log_loc = logsumexp(log_ref, axis=1)  # [N, S]
+    log_loc = logsumexp(log_reference(x, mu, lam, nu, kappa), axis=1)  # [N, S]
     # location word at position i from phi_s, the other (T = 2) from psi
     lphi, lpsi = jnp.log(phi), jnp.log(psi)
     word_terms = lphi[:, w].transpose(1, 2, 0) + lpsi[w[:, ::-1]][..., None] - jnp.log(T)  # [N, T, S]
@@ -169,6 +172,12 @@ def compare(size, seed):
     t2 = time.time()
     print(f"\nNUTS {t1 - t0:.0f}s ({div} divergences), ReSCAMGibbs {t2 - t1:.0f}s; "
           f"ours: fraction of draws with both concepts occupied {np.mean(occ == 2):.4f}")
+    assert_agree(ours, nuts, div, size)
+
+
+def assert_agree(ours: dict, nuts: dict, div: int, size: dict) -> None:
+    """Posterior mean and sd of every quantity within size["k"] combined MCSE, and NUTS healthy
+    (module docstring); prints the comparison."""
     failures = []
     for name in nuts:
         a, b = ours[name], nuts[name]

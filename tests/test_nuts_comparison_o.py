@@ -35,7 +35,6 @@ import itertools
 import math
 import time
 
-import arviz as az
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -54,7 +53,8 @@ from rescam.inference.kernel_o import ReSCAMOGibbs  # noqa: E402
 from rescam.models.rescam import Hyper  # noqa: E402
 
 from _small_problems import small_config  # noqa: E402
-from test_nuts_comparison import E_MAX, KAPPA_TRUE, LAM_TRUE, MU_TRUE, NU_TRUE, align  # noqa: E402
+from test_nuts_comparison import (E_MAX, KAPPA_TRUE, LAM_TRUE, MU_TRUE, NU_TRUE, align,  # noqa: E402
+                                  assert_agree, log_reference)
 
 N, J, T, V, S, K = 24, 2, 3, 5, 2, 2
 CONC = 1.0
@@ -117,12 +117,7 @@ def hand_model(x, w, category, pr):
         phi_o = numpyro.sample("phi_O", dist.Dirichlet(jnp.full(V, CONC)))
         omega = numpyro.sample("omega", dist.Dirichlet(jnp.full(K, CONC)))
 
-    l, t = x[..., 0], x[..., 1]                                                    # [N, J]
-    log_norm = -0.5 * jnp.log(2 * jnp.pi / lam) - 0.5 * lam * (l - mu) ** 2
-    log_vm = (kappa * jnp.cos(t[..., None] - nu) - jnp.log(2 * jnp.pi)
-              - (jnp.log(jax.scipy.special.i0e(kappa)) + kappa))                   # [N, J, S]
-    log_unif = jnp.where((l >= 0) & (l <= E_MAX), -jnp.log(E_MAX * 2 * jnp.pi), -jnp.inf)
-    log_ref = log_norm[..., None] + log_vm + log_unif[:, ::-1, None] - jnp.log(J)  # J = 2: other is 1 - j
+    log_ref = log_reference(x, mu, lam, nu, kappa)                                  # [N, J, S]
     # eq. (17): the recognition result of the reference candidate j, for each category k
     log_obj = jnp.log(nu_o) + jnp.log(omega.T[category])                           # [N, J, K]
     log_scene = logsumexp(log_ref[..., :, None] + log_obj[..., None, :], axis=1)   # [N, S, K]
@@ -172,21 +167,7 @@ def compare(size, seed):
     t1 = time.time()
     ours = run_ours(x, w, category, cfg, size, seed)
     print(f"\nNUTS {t1 - t0:.0f}s ({div} divergences), ReSCAMOGibbs {time.time() - t1:.0f}s")
-    failures = []
-    for name in nuts:
-        a, b = ours[name], nuts[name]
-        for stat, fn, method in (("mean", np.mean, "mean"), ("sd", np.std, "sd")):
-            mo, mn = (float(np.squeeze(az.mcse(v, method=method))) for v in (a, b))
-            z = (fn(a) - fn(b)) / math.sqrt(mo**2 + mn**2)
-            print(f"  {name:>9} {stat:>4}: ours {fn(a):9.4f} (mcse {mo:.4f})  nuts {fn(b):9.4f} (mcse {mn:.4f})"
-                  f"  z={z:+.2f}")
-            if abs(z) > size["k"]:
-                failures.append(f"{name} {stat}: z={z:.2f}")
-    rhat = {k: float(np.squeeze(az.rhat(v))) for k, v in nuts.items()}
-    print("  NUTS r_hat:", {k: round(v, 4) for k, v in rhat.items()})
-    assert div == 0, f"NUTS had {div} divergences: reference not trustworthy"
-    assert max(rhat.values()) < size["rhat"], rhat
-    assert not failures, failures
+    assert_agree(ours, nuts, div, size)
 
 
 @pytest.mark.slow

@@ -39,6 +39,7 @@ WORDS = jnp.array([[0, 2, 1], [3, 2, 1], [1, 3, 0]], jnp.int32)
 MASK = jnp.array([[True, True, True], [True, True, True], [True, True, False]])
 C = jnp.array([0, 1, 1], jnp.int32)
 C_O = jnp.array([0, 1, 0], jnp.int32)   # grouped unlike C, so an exchange changes the likelihood
+DATA = DataO(None, None, None, WORDS, MASK, None)
 
 
 def _hyper(**objects):
@@ -71,8 +72,8 @@ def test_collapsed_likelihood_is_the_models(state):
     hyper = _hyper()
     pr = hyper.cfg.priors
     z, z_o = list(_states())[state]
-    collapsed = float(log_collapsed_words(WORDS, MASK, C, C_O, jnp.asarray(z), jnp.asarray(z_o), hyper))
-    loc, obj, rest = role_counts(WORDS, MASK, C, C_O, jnp.asarray(z), jnp.asarray(z_o), S, K, V)
+    collapsed = float(log_collapsed_words(DATA, C, C_O, jnp.asarray(z), jnp.asarray(z_o), hyper))
+    loc, obj, rest = role_counts(DATA, C, C_O, jnp.asarray(z), jnp.asarray(z_o), hyper)
     rng = np.random.default_rng(state)
     values = []
     for _ in range(4):
@@ -114,7 +115,7 @@ def test_proposals_are_symmetric_exchanges():
 def _one_call_counts(hyper, reps=200_000, seed=0):
     states = list(_states())
     index = {(tuple(a), tuple(b)): i for i, (a, b) in enumerate(states)}
-    log_p = np.array([float(log_collapsed_words(WORDS, MASK, C, C_O, jnp.asarray(a), jnp.asarray(b), _hyper()))
+    log_p = np.array([float(log_collapsed_words(DATA, C, C_O, jnp.asarray(a), jnp.asarray(b), _hyper()))
                       for a, b in states])
     p = np.exp(log_p - log_p.max())
     p /= p.sum()
@@ -122,11 +123,9 @@ def _one_call_counts(hyper, reps=200_000, seed=0):
     start = rng.choice(len(states), size=reps, p=p)
     z0 = jnp.asarray(np.stack([states[i][0] for i in start]))
     o0 = jnp.asarray(np.stack([states[i][1] for i in start]))
-    data = DataO(None, None, None, WORDS, MASK, None)
-
     def step(key, z, z_o):
         sites = dict(C=C, C_O=C_O, z=z, z_O=z_o)
-        new, acc = exchange_roles(key, data, sites, hyper)
+        new, acc = exchange_roles(key, DATA, sites, hyper)
         return new["z"], new["z_O"], acc
 
     keys = jax.random.split(jax.random.PRNGKey(seed), reps)
@@ -176,8 +175,7 @@ def test_monkeypatched_target_is_what_the_moves_use(monkeypatch):
     calls = []
     real = role_moves.log_collapsed_words
     monkeypatch.setattr(role_moves, "log_collapsed_words", lambda *a: calls.append(1) or real(*a))
-    data = DataO(None, None, None, WORDS, MASK, None)
-    role_moves.exchange_roles(jax.random.PRNGKey(0), data, dict(C=C, C_O=C_O, z=jnp.array([0, 1, 0]),
+    role_moves.exchange_roles(jax.random.PRNGKey(0), DATA, dict(C=C, C_O=C_O, z=jnp.array([0, 1, 0]),
                                                               z_O=jnp.array([1, 0, 1])), _hyper())
     assert len(calls) == 1 + len(MOVES)
 
