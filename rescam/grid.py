@@ -29,6 +29,7 @@ import threading
 import time
 import tomllib
 import traceback
+import warnings
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import closing, contextmanager, nullcontext
@@ -281,6 +282,24 @@ def _check_stored(out: Path, exp: ExperimentConfig, force: bool) -> None:
     if diff:
         raise ConfigError(f"{path}: the results in {out} come from another experiment (it differs in "
                           f"{', '.join(diff)}); use another output directory, or --force to run there anyway")
+    # A key the stored file lacks was added to the config after these results were written: loading
+    # filled in today's default, so the comparison above cannot tell whether the stored rows ran with it
+    unset = _unset(new["rescam"], tomllib.loads(path.read_text()).get("rescam", {}), "rescam.")
+    if unset:
+        warnings.warn(f"{path} has no value for {', '.join(unset)} (keys added after these results were "
+                      f"written); cells still to run use these defaults, which may not be what the stored rows "
+                      f"ran with. Write the value that was run into {path} to make this explicit", stacklevel=3)
+
+
+def _unset(full: dict, raw: dict, prefix: str) -> list[str]:
+    """``key = value`` for each (dotted) key of ``full`` that the raw table ``raw`` does not have."""
+    out = []
+    for k, v in full.items():
+        if k not in raw:
+            out.append(f"{prefix}{k} = {json.dumps(v)}")
+        elif isinstance(v, dict) and isinstance(raw[k], dict):
+            out += _unset(v, raw[k], f"{prefix}{k}.")
+    return out
 
 
 # --- cells and rows ----------------------------------------------------------------------------

@@ -581,3 +581,23 @@ def test_baseline_must_name_a_condition_and_does_not_block_a_resume(tmp_path):
     # results stored without a baseline resume under a config that names one: it changes only the report
     (tmp_path / "experiment.toml").write_text(experiment_to_toml(exp))
     _check_stored(tmp_path, named, force=False)
+
+
+def test_resume_warns_about_keys_the_stored_experiment_lacks(tmp_path):
+    """A stored experiment.toml written before a config key existed loads with today's default, so
+    the resume check cannot compare it: the resume says which keys and defaults it assumes."""
+    import warnings
+
+    from rescam.grid import _check_stored, experiment_from_dict, experiment_to_toml
+    exp = experiment_from_dict({"experiment": {"name": "x", "methods": ["rescam+o"], "candidates": [3], "trials": 1}})
+    text = experiment_to_toml(exp)
+    (tmp_path / "experiment.toml").write_text(text)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _check_stored(tmp_path, exp, force=False)                 # a complete file: no warning
+    old = text.replace("role_moves = true\n", "").replace("block_moves = 0\n", "")
+    assert old != text and "role_moves" not in old
+    (tmp_path / "experiment.toml").write_text(old)
+    with pytest.warns(UserWarning, match=r"no value for rescam\.inference\.role_moves = true, "
+                                         r"rescam\.segmentation\.block_moves = 0 "):
+        _check_stored(tmp_path, exp, force=False)
