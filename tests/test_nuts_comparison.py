@@ -102,8 +102,9 @@ def log_reference(x, mu, lam, nu, kappa):
     return log_norm[..., None] + log_vm + log_unif[:, ::-1, None] - jnp.log(J)
 
 
-def hand_model(x, w, pr):
-    """Paper eqs. (2)-(13) with explicit mixture weights and C, pi, z summed out by hand."""
+def concept_priors(pr, beta: float, vocab_size: int):
+    """The concept-level sites of the hand-written models, from the paper's priors (eqs. 3-6, 11-12)
+    with the explicit mixture weights w ~ Dir(CONC) of C: (weights, lam, mu, nu, kappa, phi, psi)."""
     weights = numpyro.sample("weights", dist.Dirichlet(jnp.full(S, CONC)))
     lam = numpyro.sample("lam", dist.Gamma(pr.distance.a0, pr.distance.b0))
     mu = numpyro.sample("mu", dist.Normal(pr.distance.mu0, 1.0 / jnp.sqrt(pr.distance.lambda0 * lam)))
@@ -111,8 +112,14 @@ def hand_model(x, w, pr):
         with numpyro.handlers.reparam(config={"nu": CircularReparam()}):
             nu = numpyro.sample("nu", dist.VonMises(pr.nu.loc, pr.nu.concentration))
         kappa = numpyro.sample("kappa", dist.LogNormal(pr.kappa.loc, pr.kappa.scale))
-        phi = numpyro.sample("phi", dist.Dirichlet(jnp.full(V, BETA)))
-    psi = numpyro.sample("psi", dist.Dirichlet(jnp.full(V, BETA)))
+        phi = numpyro.sample("phi", dist.Dirichlet(jnp.full(vocab_size, beta)))
+    psi = numpyro.sample("psi", dist.Dirichlet(jnp.full(vocab_size, beta)))
+    return weights, lam, mu, nu, kappa, phi, psi
+
+
+def hand_model(x, w, pr):
+    """Paper eqs. (2)-(13) with explicit mixture weights and C, pi, z summed out by hand."""
+    weights, lam, mu, nu, kappa, phi, psi = concept_priors(pr, BETA, V)
 
     log_loc = logsumexp(log_reference(x, mu, lam, nu, kappa), axis=1)  # [N, S]
     # location word at position i from phi_s, the other (T = 2) from psi

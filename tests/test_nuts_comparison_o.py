@@ -43,7 +43,6 @@ import numpyro.distributions as dist
 import pytest
 from jax.scipy.special import logsumexp
 from numpyro.infer import MCMC, NUTS, init_to_value
-from numpyro.infer.reparam import CircularReparam
 
 from rescam.jaxsetup import configure_jax
 
@@ -54,7 +53,7 @@ from rescam.models.rescam import Hyper  # noqa: E402
 
 from _small_problems import small_config  # noqa: E402
 from test_nuts_comparison import (E_MAX, KAPPA_TRUE, LAM_TRUE, MU_TRUE, NU_TRUE, align,  # noqa: E402
-                                  assert_agree, log_reference)
+                                  assert_agree, concept_priors, log_reference)
 
 N, J, T, V, S, K = 24, 2, 3, 5, 2, 2
 CONC = 1.0
@@ -103,15 +102,7 @@ PAIRS = [(i, j, 3 - i - j) for i, j in itertools.permutations(range(T), 2)]  # (
 def hand_model(x, w, category, pr):
     """Paper eqs. (2)-(13), (17)-(23) with explicit mixture weights and every per-scene latent summed
     out by hand."""
-    weights = numpyro.sample("weights", dist.Dirichlet(jnp.full(S, CONC)))
-    lam = numpyro.sample("lam", dist.Gamma(pr.distance.a0, pr.distance.b0))
-    mu = numpyro.sample("mu", dist.Normal(pr.distance.mu0, 1.0 / jnp.sqrt(pr.distance.lambda0 * lam)))
-    with numpyro.plate("concepts", S):
-        with numpyro.handlers.reparam(config={"nu": CircularReparam()}):
-            nu = numpyro.sample("nu", dist.VonMises(pr.nu.loc, pr.nu.concentration))
-        kappa = numpyro.sample("kappa", dist.LogNormal(pr.kappa.loc, pr.kappa.scale))
-        phi = numpyro.sample("phi", dist.Dirichlet(jnp.full(V, CONC)))
-    psi = numpyro.sample("psi", dist.Dirichlet(jnp.full(V, CONC)))
+    weights, lam, mu, nu, kappa, phi, psi = concept_priors(pr, CONC, V)
     nu_o = numpyro.sample("nu_O", dist.Dirichlet(jnp.full(K, CONC)))
     with numpyro.plate("categories", K):
         phi_o = numpyro.sample("phi_O", dist.Dirichlet(jnp.full(V, CONC)))
