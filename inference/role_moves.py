@@ -53,28 +53,17 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-from jax.scipy.special import gammaln
 
-from rescam.models.distributions import inverse_cdf_categorical
+from rescam.models.distributions import dirichlet_multinomial_logp, inverse_cdf_categorical
 from rescam.models.rescam import Hyper
 
 from .conditionals import phi_concentration, psi_concentration
 from .conditionals_o import DataO, as_data, object_word_counts, object_word_mask
 
-__all__ = ["MOVES", "dirichlet_multinomial_logp", "role_counts", "log_collapsed_words", "propose_exchange",
+__all__ = ["MOVES", "role_counts", "log_collapsed_words", "propose_exchange",
            "exchange_roles"]
 
 MOVES = ("location_object", "location_other", "object_other")
-
-
-def dirichlet_multinomial_logp(counts, beta):
-    """log p(one word sequence with these counts) under Mult(theta), theta ~ Dir(beta, ..., beta)
-    summed out, per row of ``counts`` [..., V] -> [...] (the sequence, not the count vector: no
-    multinomial coefficient)."""
-    v = counts.shape[-1]
-    n = jnp.sum(counts, axis=-1)
-    return (gammaln(v * beta) - gammaln(v * beta + n)
-            + jnp.sum(gammaln(beta + counts) - gammaln(beta), axis=-1))
 
 
 def role_counts(data: DataO, c, c_o, z, z_o, hyper: Hyper):

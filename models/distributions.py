@@ -1,7 +1,8 @@
 """Distributions of the ReSCAM generative model that NumPyro does not ship.
 
 * :class:`ChineseRestaurantProcess` - eq. (8), a labelled CRP over ``num_slots`` tables.
-* :class:`DirichletPartition` - the finite, Dirichlet-integrated alternative to eq. (8).
+* :class:`DirichletPartition` - the finite, Dirichlet-integrated alternative to eq. (8), scored by
+  :func:`dirichlet_multinomial_logp` (also ReSCAM+O's collapsed word likelihood, inference/role_moves.py).
 * :class:`RelativeLocations` - eq. (2): the reference candidate's (distance, angle) from the
   distance and directional distributions, every other candidate uniform.
 * :class:`LocationWordSequence` - eq. (10): the word at position z from phi_C, the others from psi.
@@ -156,12 +157,16 @@ class DirichletPartition(_PartitionPrior):
         return jnp.log(counts + self.concentration)
 
     def log_prob(self, value):
-        a, s, n = self.concentration, self.num_slots, self.num_items
-        counts = self.counts(value)
-        return (
-            gammaln(s * a) - gammaln(s * a + n)
-            + jnp.sum(gammaln(counts + a), axis=-1) - s * gammaln(a)
-        )
+        return dirichlet_multinomial_logp(self.counts(value), self.concentration)
+
+
+def dirichlet_multinomial_logp(counts, concentration):
+    """log p(one sequence with these category counts) under Mult(theta), theta ~ Dir(a, ..., a)
+    summed out, per row of ``counts`` [..., S] -> [...] (the sequence, not the count vector: no
+    multinomial coefficient). Empty categories add exactly 0, so padding costs no precision."""
+    a, s = concentration, counts.shape[-1]
+    n = jnp.sum(counts, axis=-1)
+    return gammaln(s * a) - gammaln(s * a + n) + jnp.sum(gammaln(counts + a) - gammaln(a), axis=-1)
 
 
 def uniform_location_logpdf(distance, e):

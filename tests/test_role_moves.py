@@ -28,8 +28,8 @@ from scipy import stats
 import rescam.inference.role_moves as role_moves
 from rescam.config import load_config
 from rescam.inference.conditionals_o import DataO
-from rescam.inference.role_moves import (MOVES, dirichlet_multinomial_logp, exchange_roles, log_collapsed_words,
-                                         propose_exchange, role_counts)
+from rescam.inference.role_moves import MOVES, exchange_roles, log_collapsed_words, propose_exchange, role_counts
+from rescam.models.distributions import dirichlet_multinomial_logp
 from rescam.models.distributions import LocationObjectWordSequence
 from rescam.models.rescam import Hyper
 
@@ -89,6 +89,9 @@ def test_collapsed_likelihood_is_the_models(state):
 
         values.append(log_lik + prior_minus_post(phi, pr.words.beta_R, loc)
                       + prior_minus_post(phi_o, pr.objects.beta_O, obj) + prior_minus_post(psi, pr.words.beta_psi, rest))
+    # float32 rounding leaves |values - collapsed| ~ 2e-6 here; counts in the wrong role or concept
+    # make the right side vary with theta by 1.4-6.5 nats (measured with the concept rows of the
+    # location counts reversed), so 2e-3 separates the two by orders of magnitude either way
     np.testing.assert_allclose(values, collapsed, atol=2e-3)
 
 
@@ -167,11 +170,11 @@ def test_symmetric_readings_are_exchanged_often():
     keys = jax.random.split(jax.random.PRNGKey(1), 200)
     _, acc = jax.vmap(lambda k: exchange_roles(k, data, sites, hyper))(keys)
     np.testing.assert_array_equal(np.asarray(acc), True)
-    assert len(MOVES) == 3
 
 
-def test_monkeypatched_target_is_what_the_moves_use(monkeypatch):
-    """The kernel's moves read the module's log_collapsed_words (what the power check relies on)."""
+def test_moves_score_each_state_once(monkeypatch):
+    """exchange_roles evaluates the collapsed likelihood once for the start and once per proposal,
+    carrying the accepted value forward instead of scoring the current state again."""
     calls = []
     real = role_moves.log_collapsed_words
     monkeypatch.setattr(role_moves, "log_collapsed_words", lambda *a: calls.append(1) or real(*a))
