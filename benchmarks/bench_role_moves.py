@@ -35,28 +35,11 @@ def _setup(candidates: int, lists: int, role_moves: bool):
     return scenes.to_arrays(), cfg, dict(words=ids, word_mask=mask, vocab_size=len(vocabs[0]))
 
 
-def _acceptance(arrays, cfg, kw) -> list[float]:
-    """Share of (list, draw) in which each move is accepted, replaying the moves on the fit's draws
-    (the kernel does not keep its flags)."""
-    import jax
-    import jax.numpy as jnp
-
-    from rescam.inference.conditionals_o import DataO
-    from rescam.inference.fit import fit
-    from rescam.inference.role_moves import exchange_roles
-    from rescam.models.rescam import Hyper
-
-    f = fit(arrays, cfg, seed=99, driver="scan", model="rescam+o", **kw)
-    hyper = Hyper(cfg, kw["vocab_size"])
-    s = {k: np.asarray(v)[0] for k, v in f.samples.items()}          # [draws, L, ...] of the one chain
-    flags = []
-    for lst in range(kw["words"].shape[0]):
-        data = DataO(None, None, None, jnp.asarray(kw["words"][lst]), jnp.asarray(kw["word_mask"][lst]), None)
-        sites = {k: jnp.asarray(s[k][:, lst]) for k in ("C", "C_O", "z", "z_O")}
-        keys = jax.random.split(jax.random.PRNGKey(lst), sites["z"].shape[0])
-        run = jax.vmap(lambda k, c, co, z, zo: exchange_roles(k, data, dict(C=c, C_O=co, z=z, z_O=zo), hyper)[1])
-        flags.append(np.asarray(run(keys, sites["C"], sites["C_O"], sites["z"], sites["z_O"])))
-    return np.concatenate(flags).mean(0).tolist()
+def _acceptance(fit_result) -> list[float]:
+    """Share of (list, draw) in which each move was accepted: the kernel's own flags of every
+    sweep (``sample_stats`` ``move_accepted``, [chains, draws, lists, move])."""
+    flags = np.asarray(fit_result.stats["move_accepted"], dtype=np.float64)
+    return flags.reshape(-1, flags.shape[-1]).mean(0).tolist()
 
 
 def main(argv=None) -> None:
@@ -72,8 +55,7 @@ def main(argv=None) -> None:
         setups = {on: _setup(j, 10, on) for on in (True, False)}
         run = {on: (lambda on=on, s=0: fit(setups[on][0], setups[on][1], seed=s, driver="scan", model="rescam+o",
                                            **setups[on][2])) for on in setups}
-        for on in run:
-            run[on]()                                   # compile / load once
+        first = {on: run[on]() for on in run}           # compile / load once
         times = {on: [] for on in run}
         for r in range(args.repeats):
             for on in run:
@@ -81,7 +63,7 @@ def main(argv=None) -> None:
                 run[on](s=r + 1)
                 times[on].append(time.perf_counter() - start)
         t_on, t_off = np.median(times[True]), np.median(times[False])
-        acc = _acceptance(*setups[True])
+        acc = _acceptance(first[True])
         rows.append((j, t_off, t_on, t_on / t_off, acc))
         n_scenes = setups[True][0].x.shape[0]
         print(f"J = {j}: off {t_off:.3f} s, on {t_on:.3f} s", flush=True)

@@ -25,6 +25,7 @@ from rescam.scenes.arrays import SceneArrays
 
 from .kernel import ReSCAMGibbs
 from .kernel_o import ReSCAMOGibbs
+from .role_moves import MOVES
 
 # ArviZ takes a Numba code path when Numba is installed (the segmenter needs it), and that
 # path's MCSE of the sd converts a 1-element array with float(), an error on numpy >= 2.4.
@@ -35,12 +36,12 @@ __all__ = ["Fit", "fit", "check_data", "model_kwargs", "to_inference_data", "con
 #: The models ``fit`` learns, with their kernels: ReSCAM (section 3) and ReSCAM+O (section 4).
 MODELS = {"rescam": (rescam_model, ReSCAMGibbs), "rescam+o": (rescam_o_model, ReSCAMOGibbs)}
 
-STATS = ("log_joint", "n_occupied", "accept_prob")
+STATS = ("log_joint", "n_occupied", "accept_prob", "move_accepted")
 DIMS = {
     "nu": ["concept"], "kappa": ["concept"], "phi": ["concept", "word"], "psi": ["word"],
     "C": ["scene"], "pi": ["scene"], "z": ["scene"],
     "nu_O": ["category"], "omega": ["category", "recognised"], "phi_O": ["category", "word"],
-    "C_O": ["scene"], "z_O": ["scene"],
+    "C_O": ["scene"], "z_O": ["scene"], "role_move_accepted": ["move"],
 }
 INVARIANT = ("mu", "lam", "log_joint", "n_occupied")  # diagnosable under label switching
 
@@ -187,7 +188,8 @@ def draws(fit: Fit, list_index: int | None = None, chains: bool = False) -> tupl
     pick = (lambda a: a[:, :, list_index]) if fit.n_lists is not None else (lambda a: a)  # noqa: E731
     if fit.n_lists is not None and list_index is None:
         raise ValueError("list_index: required when the fit has several word lists")
-    flat = (lambda a: a) if chains else (lambda a: a.reshape((-1,) + a.shape[2:]))  # noqa: E731
+    # explicit length, not -1: move_accepted of a kernel without moves has zero size
+    flat = (lambda a: a) if chains else (lambda a: a.reshape((a.shape[0] * a.shape[1],) + a.shape[2:]))  # noqa: E731
     return ({k: flat(pick(v)) for k, v in fit.samples.items()},
             {k: flat(pick(v)) for k, v in fit.stats.items()})
 
@@ -201,12 +203,14 @@ def to_inference_data(fit: Fit, list_index: int | None = None, vocab=None) -> az
     if "C_O" in samples:
         k = fit.hyper.cfg.priors.objects.categories
         coords.update(category=np.arange(k), recognised=np.arange(k))
-    return az.from_dict(
-        posterior={k: samples[k] for k in SITES + OBJECT_SITES if k in samples},
-        sample_stats={"log_joint": stats["log_joint"], "n_occupied": stats["n_occupied"],
-                      "kappa_accept_prob": stats["accept_prob"]},
-        coords=coords, dims=DIMS,
-    )
+    sample_stats = {"log_joint": stats["log_joint"], "n_occupied": stats["n_occupied"],
+                    "kappa_accept_prob": stats["accept_prob"]}
+    if stats.get("move_accepted") is not None and stats["move_accepted"].shape[-1] == len(MOVES):
+        # ReSCAM+O with inference.role_moves: was each role exchange accepted in the draw's sweep
+        sample_stats["role_move_accepted"] = stats["move_accepted"]
+        coords["move"] = list(MOVES)
+    return az.from_dict(posterior={k: samples[k] for k in SITES + OBJECT_SITES if k in samples},
+                        sample_stats=sample_stats, coords=coords, dims=DIMS)
 
 
 def convergence(idata: az.InferenceData, threshold: float = 1.01) -> dict:
@@ -224,4 +228,7 @@ def convergence(idata: az.InferenceData, threshold: float = 1.01) -> dict:
                      "converged": bool(np.isfinite(r) and r < threshold)}
     out["rhat_threshold"] = threshold
     out["kappa_accept_prob"] = float(idata.sample_stats["kappa_accept_prob"].mean())
+    if "role_move_accepted" in idata.sample_stats:
+        rate = idata.sample_stats["role_move_accepted"].astype(float).mean(("chain", "draw"))
+        out["role_move_accept_rate"] = {str(m): float(rate.sel(move=m)) for m in rate["move"].values}
     return out

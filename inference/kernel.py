@@ -59,7 +59,7 @@ from rescam.models.rescam import Hyper, rescam_model
 
 from .conditionals import Data, distance_mode, draw_initial_reference, update_discrete, update_parameters
 
-__all__ = ["ReSCAMGibbs", "ReSCAMGibbsState", "data_from_kwargs", "initial_partition"]
+__all__ = ["ReSCAMGibbs", "ReSCAMGibbsState", "data_from_kwargs", "initial_partition", "no_moves"]
 
 
 class ReSCAMGibbsState(NamedTuple):
@@ -71,6 +71,8 @@ class ReSCAMGibbsState(NamedTuple):
     accept_prob: jax.Array  # mean MH acceptance probability of kappa in the last sweep
     log_joint: jax.Array  # log density of the model at ``sites`` (eqs. 2-13)
     n_occupied: jax.Array  # concepts with at least one scene (int32)
+    move_accepted: jax.Array  # flags of the whole-chain moves of the last sweep: [3] for ReSCAM+O's
+    #                           role exchanges (role_moves.MOVES) when inference.role_moves, else [0]
     distance_start: jax.Array  # (mu, lam) at the distance mode, held for the first warm-up sweeps
     rng_key: jax.Array
 
@@ -134,7 +136,7 @@ class ReSCAMGibbs(MCMCKernel):
         else:
             keys = jax.random.split(k_lists, data.words.shape[0])
             lists = jax.vmap(cls._init_list, in_axes=(0, cls.list_axes(), None))(keys, data, hyper)
-        return ReSCAMGibbsState(jnp.zeros((), jnp.int32), *lists, k_state)  # lists: 6 per-list fields
+        return ReSCAMGibbsState(jnp.zeros((), jnp.int32), *lists, k_state)  # lists: 7 per-list fields
 
     @staticmethod
     def _init_list(key, data: Data, hyper: Hyper):
@@ -157,7 +159,7 @@ class ReSCAMGibbs(MCMCKernel):
         }
         step0 = jnp.log(f32(hyper.cfg.inference.kappa_init_step))
         no_joint = jnp.array(jnp.nan, f32)  # not a draw of the chain yet
-        return sites, step0, jnp.zeros((), f32), no_joint, _occupied(sites, hyper), start
+        return sites, step0, jnp.zeros((), f32), no_joint, _occupied(sites, hyper), no_moves(), start
 
     # ---- sample -----------------------------------------------------------------------------
     def sample(self, state, model_args, model_kwargs):
@@ -182,7 +184,8 @@ class ReSCAMGibbs(MCMCKernel):
         sites = self._hold_distance(sites, start, i, hyper)
         sites = update_discrete(k2, data, sites, hyper)
         log_step = self._adapt(log_step, info.accept_prob, i, hyper)
-        return sites, log_step, info.accept_prob, self._log_joint(data, hyper, sites), _occupied(sites, hyper)
+        return (sites, log_step, info.accept_prob, self._log_joint(data, hyper, sites), _occupied(sites, hyper),
+                no_moves())
 
     def _hold_distance(self, sites, start, i, hyper: Hyper):
         """During the first ``warmup_fixed_distance_sweeps`` warm-up sweeps, (mu, lam) stay at the
@@ -230,6 +233,11 @@ def _init_functions(kernel_class):
     chains); built once per class, so every ``init`` of a shape after the first reuses its trace."""
     init = kernel_class._init_chain
     return jax.jit(init), jax.jit(jax.vmap(init, in_axes=(0, None, None)))
+
+
+def no_moves():
+    """``move_accepted`` of a sweep without whole-chain moves (ReSCAM; ReSCAM+O with role_moves off)."""
+    return jnp.zeros((0,), bool)
 
 
 def _list_axes() -> Data:

@@ -7,7 +7,9 @@ the sweep of :mod:`rescam.inference.conditionals_o`. Warm-up adaptation, the hel
 vectorised chains and word lists are the ReSCAM kernel's. With ``inference.role_moves`` (the
 default) each sweep starts with the role-exchange moves of :mod:`.role_moves`, which exchange the
 location, object and concept-independent word roles of all scenes at once; the sweep's conjugate
-draws of phi, psi and phi^O, which those moves sum out, follow them at once.
+draws of phi, psi and phi^O, which those moves sum out, follow them at once; the state's
+``move_accepted`` [3] says which of the three moves the last sweep accepted (``rescam diagnose``
+reports their rates).
 
 References: Sagara et al., sections 4.2-4.3; van Dyk & Park (2008), *Partially collapsed Gibbs
 samplers* (steps that sum latents out are followed by exact draws of those latents).
@@ -43,8 +45,8 @@ from rescam.models.rescam_o import omega_learned, rescam_o_model
 
 from .conditionals import update_parameters
 from .conditionals_o import DataO, as_data, draw_object_parameters, object_word_mask, update_discrete_o
-from .kernel import ReSCAMGibbs, _occupied, data_from_kwargs
-from .role_moves import exchange_roles
+from .kernel import ReSCAMGibbs, _occupied, data_from_kwargs, no_moves
+from .role_moves import MOVES, exchange_roles
 
 __all__ = ["ReSCAMOGibbs", "data_o_from_kwargs"]
 
@@ -76,7 +78,7 @@ class ReSCAMOGibbs(ReSCAMGibbs):
         recognised category under the one-hot omega (the only value of non-zero density), else
         uniform; the object parameters are placeholders drawn by the first sweep."""
         k_base, k_c, k_z = jax.random.split(key, 3)
-        sites, *rest = ReSCAMGibbs._init_list(k_base, as_data(data), hyper)
+        sites, *rest, _, start = ReSCAMGibbs._init_list(k_base, as_data(data), hyper)
         k, v, n = hyper.cfg.priors.objects.categories, hyper.vocab_size, data.words.shape[0]
         ref_cat = jnp.take_along_axis(data.category, sites["pi"][:, None], axis=1)[:, 0]
         uniform_c = jnp.floor(jax.random.uniform(k_c, (n,)) * k).astype(jnp.int32)
@@ -86,14 +88,16 @@ class ReSCAMOGibbs(ReSCAMGibbs):
                                                  jnp.log(object_position_probs(sites["z"], data.word_mask))))
         if omega_learned(hyper):
             sites["omega"] = jnp.full((k, k), 1.0 / k, jnp.float32)
-        return (sites, *rest)
+        moves = jnp.zeros(len(MOVES), bool) if hyper.cfg.inference.role_moves else no_moves()
+        return (sites, *rest, moves, start)
 
     def _sweep(self, key, sites, log_step, start, i, data: DataO, hyper: Hyper):
+        moves = no_moves()
         if hyper.cfg.inference.role_moves:
             # phi, psi and phi^O are summed out by the moves and redrawn right below (role_moves.py);
             # the key is split off first so that without the moves the draws are those of before
             key, k_roles = jax.random.split(key)
-            sites, _ = exchange_roles(k_roles, data, sites, hyper)
+            sites, moves = exchange_roles(k_roles, data, sites, hyper)
         k1, k2, k3 = jax.random.split(key, 3)
         # psi (eq. 12) counts neither the location word nor the object word
         masked = as_data(object_word_mask(data, sites["z"], sites["z_O"]))
@@ -102,7 +106,8 @@ class ReSCAMOGibbs(ReSCAMGibbs):
         sites = self._hold_distance(sites, start, i, hyper)
         sites = update_discrete_o(k3, data, sites, hyper)
         log_step = self._adapt(log_step, info.accept_prob, i, hyper)
-        return sites, log_step, info.accept_prob, self._log_joint(data, hyper, sites), _occupied(sites, hyper)
+        return (sites, log_step, info.accept_prob, self._log_joint(data, hyper, sites), _occupied(sites, hyper),
+                moves)
 
     @staticmethod
     def _model_kwargs(data: DataO, hyper: Hyper) -> dict:

@@ -11,7 +11,8 @@ Markdown report with PNG figures: rank-normalised split R-hat and bulk / tail ES
   nu is circular, so it is diagnosed as the unwrapped angle relative to the reference circular mean,
   ``wrap(nu - nu_ref)`` in (-180, 180] degrees;
 
-trace and rank plots, the kappa MH acceptance rate, and a plain verdict per quantity.
+trace and rank plots, the kappa MH acceptance rate, the acceptance of ReSCAM+O's role-exchange
+moves (when the run made them), and a plain verdict per quantity.
 :func:`diagnose_many` compares several runs (e.g. burn-in 50 / 500, iterations 100 / 1000 of
 Appendix B) in one table.
 """
@@ -87,6 +88,10 @@ class DiagnosticsReport:
     kappa_accept_by_chain: tuple[float, ...] | None
     kappa_target_accept: float | None = None
     notes: tuple[str, ...] = field(default_factory=tuple)
+    # ReSCAM+O with inference.role_moves: share of draws whose sweep accepted each role exchange,
+    # {move: rate} over all chains, and per chain; None when the run has no such moves
+    role_move_accept: dict[str, float] | None = None
+    role_move_accept_by_chain: dict[str, tuple[float, ...]] | None = None
 
     def __getitem__(self, name: str) -> QuantityDiagnostic:
         for q in self.quantities:
@@ -316,6 +321,8 @@ def _markdown(rep: DiagnosticsReport, info: dict) -> str:
         tgt = f" (target {rep.kappa_target_accept:g})" if rep.kappa_target_accept is not None else ""
         lines.append(f"Mean acceptance probability after burn-in: {rep.kappa_accept_prob:.3f}{tgt}; per chain: "
                      + ", ".join(f"{a:.3f}" for a in rep.kappa_accept_by_chain) + ".")
+    if rep.role_move_accept is not None:
+        lines += _role_move_lines(rep)
     lines += ["", "## Figures", "",
               f"![R-hat and ESS]({rel['summary']})", "",
               f"Trace plots, permutation-invariant quantities: ![trace]({rel['trace_invariant']})", "",
@@ -325,6 +332,31 @@ def _markdown(rep: DiagnosticsReport, info: dict) -> str:
     if rep.notes:
         lines += ["## Notes", ""] + [f"- {n}" for n in rep.notes] + [""]
     return "\n".join(lines)
+
+
+def _role_move_lines(rep: DiagnosticsReport) -> list[str]:
+    lines = ["", "## Role-exchange moves (ReSCAM+O)", "",
+             "Share of draws after burn-in whose sweep accepted each move of `inference/role_moves.py` "
+             "(every scene's word roles exchanged at once). A move that is never accepted leaves the chain "
+             "to single-scene Gibbs steps between role modes; a share that differs much between chains says "
+             "the chains sit in different role modes.", "",
+             "| move | all chains | per chain |", "|---|---:|---|"]
+    for move, rate in rep.role_move_accept.items():
+        lines.append(f"| {move} | {rate:.3f} | "
+                     + ", ".join(f"{a:.3f}" for a in rep.role_move_accept_by_chain[move]) + " |")
+    return lines
+
+
+def _role_move_rates(stats) -> tuple[dict | None, dict | None]:
+    """({move: share of accepted draws}, {move: per-chain shares}) of ``sample_stats.role_move_accepted``."""
+    if "role_move_accepted" not in stats:
+        return None, None
+    flags = stats["role_move_accepted"].astype(np.float64)
+    moves = [str(m) for m in flags["move"].values]
+    total = flags.mean(("chain", "draw"))
+    by_chain = flags.mean("draw")
+    return ({m: float(total.isel(move=i)) for i, m in enumerate(moves)},
+            {m: tuple(float(x) for x in by_chain.isel(move=i).values) for i, m in enumerate(moves)})
 
 
 # ---------------------------------------------------------------------------------------------
@@ -388,6 +420,7 @@ def diagnose(run_dir: Path, out: Path | None = None, *, rhat_threshold: float = 
         notes.append("kappa MH acceptance not recorded")
 
     figures = _figures(inv, al, quantities, out, rhat_threshold)
+    role_rate, role_by_chain = _role_move_rates(stats)
     rep = DiagnosticsReport(
         run_dir=run_dir, out_dir=out, report_path=out / "report.md", summary_path=out / "summary.json",
         figures=figures, quantities=tuple(quantities), rhat_threshold=float(rhat_threshold),
@@ -397,7 +430,7 @@ def diagnose(run_dir: Path, out: Path | None = None, *, rhat_threshold: float = 
         alignment_overlap=info["overlap"], alignment_merged_draws=info["merged"],
         kappa_accept_prob=acc, kappa_accept_by_chain=by_chain,
         kappa_target_accept=float(inf_cfg["kappa_target_accept"]) if "kappa_target_accept" in inf_cfg else None,
-        notes=tuple(notes),
+        notes=tuple(notes), role_move_accept=role_rate, role_move_accept_by_chain=role_by_chain,
     )
     rep.report_path.write_text(_markdown(rep, info))
     rep.summary_path.write_text(json.dumps(_jsonable(rep.to_dict()), indent=2) + "\n")

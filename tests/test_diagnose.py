@@ -14,8 +14,9 @@ import pytest
 
 from rescam.config import load_config
 from rescam.diagnose import INVARIANT_QUANTITIES, diagnose, diagnose_many
+from rescam.inference.role_moves import MOVES
 from rescam.learn import learn, write_run
-from rescam.scenes import simulate_experiment1
+from rescam.scenes import simulate_experiment1, simulate_experiment2
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 FIGURES = ("summary", "trace_invariant", "rank_invariant", "trace_aligned", "rank_aligned")
@@ -95,6 +96,30 @@ def test_report_structure(table8_run, tmp_path):
     summary = json.loads(rep.summary_path.read_text())
     assert summary["rhat_threshold"] == 1.05 and summary["ess_threshold"] == 50
     assert [q["name"] for q in summary["quantities"]] == names
+    # ReSCAM has no role-exchange moves: no section, no rates
+    assert rep.role_move_accept is None and summary["role_move_accept"] is None
+    assert "Role-exchange moves" not in text
+
+
+def test_rescam_o_run_reports_each_role_moves_acceptance(tmp_path):
+    """A ReSCAM+O TRUEWORDS run (Experiment II scenes, moves on by default) reports, per move and
+    per chain, the share of draws whose sweep accepted it: the means of the run's own flags."""
+    cfg = load_config(overrides={"inference.num_warmup": 5, "inference.num_samples": 10,
+                                 "inference.num_chains": 2, "inference.seed": 0})
+    assert cfg.inference.role_moves
+    out = tmp_path / "run"
+    write_run(learn(simulate_experiment2(3, seed=0), cfg, objects=True), out, cfg)
+    rep = diagnose(out)
+    flags = az.from_netcdf(str(out / "posterior.nc")).sample_stats["role_move_accepted"].values  # [2, 10, 3]
+    assert flags.shape == (2, 10, len(MOVES))
+    assert rep.role_move_accept == {m: float(flags[..., i].mean()) for i, m in enumerate(MOVES)}
+    assert rep.role_move_accept_by_chain == {m: tuple(float(a) for a in flags[..., i].mean(1))
+                                             for i, m in enumerate(MOVES)}
+    text = rep.report_path.read_text()
+    assert "## Role-exchange moves (ReSCAM+O)" in text
+    for m in MOVES:
+        assert f"| {m} | {rep.role_move_accept[m]:.3f} |" in text
+    assert json.loads(rep.summary_path.read_text())["role_move_accept"] == rep.role_move_accept
 
 
 def test_diagnose_many_one_row_per_run_and_quantity(short_run, table8_run, tmp_path):

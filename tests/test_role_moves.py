@@ -188,3 +188,47 @@ def test_module_docstring_example_runs():
 
     result = doctest.testmod(role_moves)
     assert result.attempted >= 6 and result.failed == 0
+
+
+def _symmetric_fit(role_moves: bool, model: str = "rescam+o"):
+    """A short vectorised fit on 6 scenes all reading 'a b c' (every role reading equally probable,
+    as in the test above), through ``numpyro.infer.MCMC`` with the kernel's stats as extra fields."""
+    from numpyro.infer import MCMC
+
+    from rescam.inference.fit import MODELS, STATS, Fit
+
+    cfg = load_config(overrides={"model": {"s_max": S}, "inference": {"role_moves": role_moves},
+                                 "priors": {"objects": {"categories": K}}})
+    hyper = Hyper(cfg, 3)
+    x = jnp.stack([jnp.ones((6, 2)), jnp.zeros((6, 2))], -1)
+    kw = dict(x=x, w=jnp.tile(jnp.array([[0, 1, 2]], jnp.int32), (6, 1)), cand_mask=jnp.ones((6, 2), bool),
+              word_mask=jnp.ones((6, 3), bool), hyper=hyper)
+    if model == "rescam+o":
+        kw["category"] = jnp.array([[0, 1]] * 3 + [[1, 0]] * 3, jnp.int32)
+    model_fn, kernel_class = MODELS[model]
+    mcmc = MCMC(kernel_class(model_fn), num_warmup=3, num_samples=8, num_chains=2, chain_method="vectorized",
+                progress_bar=False)
+    mcmc.run(jax.random.PRNGKey(0), extra_fields=STATS, **kw)
+    samples = {k: np.asarray(v) for k, v in mcmc.get_samples(group_by_chain=True).items()}
+    stats = {k: np.asarray(v) for k, v in mcmc.get_extra_fields(group_by_chain=True).items()}
+    return Fit(samples, stats, hyper, None, 0.0)
+
+
+def test_each_sweeps_move_flags_reach_the_diagnostics():
+    """The kernel keeps every sweep's acceptance flags (state ``move_accepted``), ArviZ gets them as
+    ``sample_stats.role_move_accepted`` [chain, draw, move] and ``convergence`` their rates. Where
+    every reading is equally probable each move is accepted in every sweep (rate exactly 1); with
+    the moves off, or in ReSCAM, there are no flags, and no rates."""
+    from rescam.inference.fit import convergence, to_inference_data
+
+    on = _symmetric_fit(True)
+    assert on.stats["move_accepted"].shape == (2, 8, len(MOVES))
+    np.testing.assert_array_equal(on.stats["move_accepted"], True)
+    idata = to_inference_data(on)
+    assert list(idata.sample_stats["role_move_accepted"]["move"].values) == list(MOVES)
+    assert convergence(idata)["role_move_accept_rate"] == {m: 1.0 for m in MOVES}
+    for off in (_symmetric_fit(False), _symmetric_fit(True, model="rescam")):
+        assert off.stats["move_accepted"].shape == (2, 8, 0)
+        idata = to_inference_data(off)
+        assert "role_move_accepted" not in idata.sample_stats
+        assert "role_move_accept_rate" not in convergence(idata)
