@@ -20,10 +20,7 @@ The table goes to stdout and to ``benchmarks/results/algorithm1.md`` (``--out`` 
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -32,18 +29,11 @@ import numpy as np
 
 from rescam.config import config_to_toml, load_config
 from rescam.inference.iterative import METHODS, PHASES
-from rescam.machine import machine_info, machine_label
 from rescam.trial import run_trial
 
+from _report import emit, run_line
+
 HEADER = ["method", "J", "trials", "seconds/trial"] + [f"{p} [s]" for p in PHASES] + ["other [s]"]
-
-
-def _machine() -> str:
-    load = " / ".join(f"{x:.2f}" for x in os.getloadavg())
-    # the CPU's model and vector extensions too: the same trial ran 1.85x slower on an AVX2-only
-    # EPYC than on the machine of 2026-12-15 (docs/experiments.md, "Seeds")
-    return (f"{datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC; {platform.machine()}, "
-            f"Python {platform.python_version()}; {machine_label(machine_info())}; load average {load}")
 
 
 def _row(method: str, J: int, rows: list[dict]) -> list[str]:
@@ -106,11 +96,9 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     note, table = (from_grid(args.from_grid, args.last) if args.from_grid
                    else run_benchmark(args.methods, args.candidates, args.config))
-    text = (f"## Algorithm 1: seconds per trial by phase\n\n{_machine()}\n\n{note}\n{_markdown(table)}\n\n"
+    text = (f"## Algorithm 1: seconds per trial by phase\n\n{run_line()}\n\n{note}\n{_markdown(table)}\n\n"
             "`other`: scene simulation, point estimates, metrics and diagnostics of the final fit.\n")
-    print(text)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
+    emit(text, args.out)
 
 
 if __name__ == "__main__":

@@ -13,13 +13,11 @@ Experiment I scenes, after one warm-up fit of each (compilation, persistent cach
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import time
-from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
+from _report import emit, run_line
 
 
 def _setup(candidates: int, lists: int):
@@ -60,17 +58,12 @@ def main(argv=None) -> None:
                 times[d].append(_time(lambda d=d, r=r: fit(arrays, cfg, seed=r + 1, driver=d, **kw)))
         m, s = np.median(times["mcmc"]), np.median(times["scan"])
         rows.append((lists, m, s, m / s))
-    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
-    lines = [f"## Concept learning: MCMC.run vs run_chains (same draws)\n",
-             f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC; {platform.machine()}, {os.cpu_count()} cores; "
-             f"load average {load}; J = {args.candidates}, 76 scenes, 50 + 100 sweeps, 1 chain, "
-             f"median of {args.repeats} fits each\n",
+    lines = ["## Concept learning: MCMC.run vs run_chains (same draws)\n",
+             run_line(f"J = {args.candidates}, 76 scenes, 50 + 100 sweeps, 1 chain, "
+                      f"median of {args.repeats} fits each\n"),
              "| word lists | MCMC.run [s] | run_chains [s] | ratio |", "|---|---|---|---|"]
     lines += [f"| {k} | {m:.3f} | {s:.3f} | {r:.1f}x |" for k, m, s, r in rows]
-    text = "\n".join(lines) + "\n"
-    print(text)
-    if args.out:
-        args.out.write_text(text)
+    emit("\n".join(lines) + "\n", args.out)
 
 
 if __name__ == "__main__":

@@ -11,13 +11,11 @@ prints a Markdown table with the ratio.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import time
-from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
+from _report import emit, run_line
 
 
 def main() -> None:
@@ -54,19 +52,14 @@ def main() -> None:
     lines = [
         "## Gamma draws of one sweep: jax.random.gamma vs inference/gamma.py",
         "",
-        f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC; {platform.machine()}, Python {platform.python_version()}, "
-        f"jax {jax.__version__}; {args.lists} lists x {n} shapes; median of {args.repeats}; "
-        f"load average {' / '.join(f'{x:.2f}' for x in os.getloadavg())}",
+        run_line(f"{args.lists} lists x {n} shapes; median of {args.repeats}"),
         "",
         "| sampler | ms per sweep's draws | ratio to jax.random.gamma |",
         "|---|---|---|",
     ]
     for name, t in times.items():
         lines.append(f"| {name} | {np.median(t) * 1e3:.2f} | {np.median(t) / base:.3f} |")
-    text = "\n".join(lines) + "\n"
-    print(text)
-    if args.out:
-        args.out.write_text(text)
+    emit("\n".join(lines) + "\n", args.out)
 
 
 if __name__ == "__main__":

@@ -125,6 +125,8 @@ from rescam.models.distributions import ChineseRestaurantProcess  # noqa: E402
 from rescam.models.rescam import Hyper, rescam_model  # noqa: E402
 from rescam.scenes import simulate_experiment1  # noqa: E402
 
+from _report import emit, load_average  # noqa: E402
+
 CFG = load_config(overrides={"model.s_max": 10})
 
 
@@ -400,13 +402,6 @@ def fnum(x):
     return f"{x:,.0f}" if x >= 100 else f"{x:.1f}" if x >= 1 else f"{x:.3f}"
 
 
-def load_avg() -> str:
-    try:
-        return " / ".join(f"{v:.2f}" for v in os.getloadavg())
-    except OSError:
-        return "n/a"
-
-
 def machine() -> str:
     info = machine_info()
     vector = " ".join(info.get("vector") or []) or "extensions unknown"
@@ -567,7 +562,7 @@ def main():
     parts = {int(p) for p in ARGS.parts.split(",") if p.strip()}
     out = ARGS.out or ROOT / "benchmarks" / "results" / ("kernel-quick.md" if SET.quick else "kernel.md")
     start = time.time()
-    load0 = load_avg()
+    load0 = load_average()
     stamp = datetime.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
     results: dict = {}
     sections = []
@@ -580,15 +575,13 @@ def main():
     minutes = (time.time() - start) / 60
     head = (f"# ReSCAM kernel benchmarks ({'quick' if SET.quick else 'full'})\n\n"
             f"- date: {stamp}; total wall time {minutes:.1f} min\n- machine: {machine()}\n"
-            f"- load average (1/5/15 min) at start {load0}, at end {load_avg()} "
+            f"- load average (1/5/15 min) at start {load0}, at end {load_average()} "
             "(other processes share the CPU: timings are noisy)\n"
             f"- JAX persistent cache: {'fresh temporary folder (cold compiles)' if _TMP_CACHE else CACHE_DIR}\n"
             f"- command: `{' '.join([Path(sys.executable).name] + sys.argv)}`\n"
             f"- † ESS < {ESS_RELIABLE:.0f} (unreliable estimate); ‡ R-hat > {RHAT_OK}\n")
     text = head + "\n" + "\n\n".join(sections) + "\n"
-    print(text)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text)
+    emit(text, out)
     log(f"wrote {out} ({minutes:.1f} min)")
     if _TMP_CACHE:
         shutil.rmtree(_TMP_CACHE, ignore_errors=True)

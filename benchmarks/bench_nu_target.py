@@ -37,6 +37,8 @@ from rescam.jaxsetup import configure_jax
 from rescam.machine import machine_info, machine_label
 from rescam.scenes import simulate_experiment1
 
+from _report import emit  # noqa: E402
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_word_marginal import _lists, best_fit  # noqa: E402
 
@@ -83,9 +85,7 @@ def main(argv=None) -> None:
             f"Machine: {machine_label(machine_info())}.\n\n"
             f"Command: `.venv/bin/python benchmarks/bench_nu_target.py`. Best of {args.repeats}; seconds of wall "
             "time (other work may share the cores, so only the ratio counts).\n\n" + "\n".join(lines) + "\n")
-    print(text)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
+    emit(text, args.out)
 
 
 if __name__ == "__main__":

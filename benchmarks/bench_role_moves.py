@@ -13,13 +13,11 @@ ratio, and the share of sweeps in which each move was accepted (mean over lists 
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import time
-from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
+from _report import emit, run_line
 
 
 def _setup(candidates: int, lists: int, role_moves: bool):
@@ -67,19 +65,14 @@ def main(argv=None) -> None:
         rows.append((j, t_off, t_on, t_on / t_off, acc))
         n_scenes = setups[True][0].x.shape[0]
         print(f"J = {j}: off {t_off:.3f} s, on {t_on:.3f} s", flush=True)
-    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
     lines = ["## ReSCAM+O fit with and without the role-exchange moves\n",
-             f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC; {platform.machine()}, {os.cpu_count()} cores; "
-             f"load average {load}; Experiment II scenes (seed 321, {n_scenes} scenes), transcripts as 10 lists, "
-             f"1 chain, 50 + 100 sweeps, median of {args.repeats} fits each\n",
+             run_line(f"Experiment II scenes (seed 321, {n_scenes} scenes), transcripts as 10 lists, "
+                      f"1 chain, 50 + 100 sweeps, median of {args.repeats} fits each\n"),
              "| J | role_moves = false [s] | role_moves = true [s] | ratio | accepted: location-object, "
              "location-other, object-other |", "|---|---|---|---|---|"]
     lines += [f"| {j} | {a:.3f} | {b:.3f} | {r:.2f}x | {', '.join(f'{x:.3f}' for x in acc)} |"
               for j, a, b, r, acc in rows]
-    text = "\n".join(lines) + "\n"
-    print(text)
-    if args.out:
-        args.out.write_text(text)
+    emit("\n".join(lines) + "\n", args.out)
 
 
 if __name__ == "__main__":

@@ -46,6 +46,8 @@ from rescam.jaxsetup import configure_jax
 from rescam.machine import machine_info, machine_label
 from rescam.scenes import simulate_experiment2
 
+from _report import emit  # noqa: E402
+
 L, N, S, K, V = 10, 76, 10, 5, 128
 AXES = (co.DataO(None, None, None, 0, 0, None), 0, 0, 0)     # vmap over the word lists
 
@@ -187,9 +189,7 @@ def main(argv=None) -> None:
             f"Command: `.venv/bin/python benchmarks/bench_word_marginal.py{' --quick' if args.quick else ''}`. "
             f"Best of {repeats}; seconds of wall time on this machine (other work may share its cores).\n\n"
             + "\n".join(lines) + "\n")
-    print(text)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
+    emit(text, args.out)
 
 
 if __name__ == "__main__":
