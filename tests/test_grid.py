@@ -177,7 +177,8 @@ _EQ16 = {"final_channel": True}     # the same 'iterative' section without the c
                                             "crp01_eq16": {"priors": _CRP01},
                                             "crp01_plugin": {"priors": _CRP01, "iterative": {"selection": "plugin"}}}),
     ("experiment1", "experiment1_consensus", {"ch002_del05_lm2_crp01_final_spread_consensus": _E1_CONSENSUS}),
-    ("experiment1", "experiment1_sweeps", {"sweeps50_warm5": {"segmentation": {"sweeps": 50, "warm_sweeps": 5}}}),
+    ("experiment1", "experiment1_sweeps", {"paper": {},
+                                           "sweeps50_warm5": {"segmentation": {"sweeps": 50, "warm_sweeps": 5}}}),
     ("experiment1", "experiment1_consensus_weighted", {
         "ch002_del05_lm2_crp01_final_spread_consensus_w1": _with(_E1_CONSENSUS, "iterative", consensus_weight=1.0)}),
     ("experiment1", "experiment1_block", {
