@@ -31,7 +31,8 @@ from .role_moves import MOVES
 # path's MCSE of the sd converts a 1-element array with float(), an error on numpy >= 2.4.
 az.Numba.disable_numba()
 
-__all__ = ["Fit", "fit", "check_data", "model_kwargs", "to_inference_data", "convergence", "draws", "MODELS"]
+__all__ = ["Fit", "fit", "check_data", "model_kwargs", "to_inference_data", "convergence", "role_move_rates",
+           "draws", "MODELS"]
 
 #: The models ``fit`` learns, with their kernels: ReSCAM (section 3) and ReSCAM+O (section 4).
 MODELS = {"rescam": (rescam_model, ReSCAMGibbs), "rescam+o": (rescam_o_model, ReSCAMOGibbs)}
@@ -229,6 +230,15 @@ def convergence(idata: az.InferenceData, threshold: float = 1.01) -> dict:
     out["rhat_threshold"] = threshold
     out["kappa_accept_prob"] = float(idata.sample_stats["kappa_accept_prob"].mean())
     if "role_move_accepted" in idata.sample_stats:
-        rate = idata.sample_stats["role_move_accepted"].astype(float).mean(("chain", "draw"))
-        out["role_move_accept_rate"] = {str(m): float(rate.sel(move=m)) for m in rate["move"].values}
+        out["role_move_accept_rate"] = role_move_rates(idata.sample_stats)[0]
     return out
+
+
+def role_move_rates(sample_stats) -> tuple[dict[str, float], dict[str, tuple[float, ...]]]:
+    """Share of draws whose sweep accepted each role exchange (``sample_stats.role_move_accepted``,
+    ReSCAM+O with ``inference.role_moves``): ({move: over all chains}, {move: per chain})."""
+    flags = sample_stats["role_move_accepted"].astype(np.float64)
+    moves = [str(m) for m in flags["move"].values]
+    total, by_chain = flags.mean(("chain", "draw")), flags.mean("draw")
+    return ({m: float(total.isel(move=i)) for i, m in enumerate(moves)},
+            {m: tuple(float(x) for x in by_chain.isel(move=i).values) for i, m in enumerate(moves)})

@@ -39,6 +39,7 @@ import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 
 from rescam.inference.estimate import PARTITION_ESTIMATORS, align_labels, circular_mean  # noqa: E402
+from rescam.inference.fit import role_move_rates  # noqa: E402
 
 __all__ = ["QuantityDiagnostic", "DiagnosticsReport", "ComparisonReport", "diagnose", "diagnose_many",
            "INVARIANT_QUANTITIES"]
@@ -347,18 +348,6 @@ def _role_move_lines(rep: DiagnosticsReport) -> list[str]:
     return lines
 
 
-def _role_move_rates(stats) -> tuple[dict | None, dict | None]:
-    """({move: share of accepted draws}, {move: per-chain shares}) of ``sample_stats.role_move_accepted``."""
-    if "role_move_accepted" not in stats:
-        return None, None
-    flags = stats["role_move_accepted"].astype(np.float64)
-    moves = [str(m) for m in flags["move"].values]
-    total = flags.mean(("chain", "draw"))
-    by_chain = flags.mean("draw")
-    return ({m: float(total.isel(move=i)) for i, m in enumerate(moves)},
-            {m: tuple(float(x) for x in by_chain.isel(move=i).values) for i, m in enumerate(moves)})
-
-
 # ---------------------------------------------------------------------------------------------
 # Public API
 # ---------------------------------------------------------------------------------------------
@@ -420,7 +409,7 @@ def diagnose(run_dir: Path, out: Path | None = None, *, rhat_threshold: float = 
         notes.append("kappa MH acceptance not recorded")
 
     figures = _figures(inv, al, quantities, out, rhat_threshold)
-    role_rate, role_by_chain = _role_move_rates(stats)
+    role_rate, role_by_chain = role_move_rates(stats) if "role_move_accepted" in stats else (None, None)
     rep = DiagnosticsReport(
         run_dir=run_dir, out_dir=out, report_path=out / "report.md", summary_path=out / "summary.json",
         figures=figures, quantities=tuple(quantities), rhat_threshold=float(rhat_threshold),
