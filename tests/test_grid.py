@@ -186,6 +186,10 @@ _EQ16 = {"final_channel": True}     # the same 'iterative' section without the c
         "ch002_del05_lm2_crp01_final_spread_consensus_block20": _E1_BLOCK_CONSENSUS}),
     ("experiment1", "experiment1_block_beam", {
         "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96": _beam96(_E1_BLOCK_CONSENSUS)}),
+    ("experiment1", "experiment1_block_beam_sweeps", {
+        "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96": _beam96(_E1_BLOCK_CONSENSUS),
+        "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96_sweeps50_warm5":
+            _with(_beam96(_E1_BLOCK_CONSENSUS), "segmentation", sweeps=50, warm_sweeps=5)}),
     ("experiment2", "experiment2_block", {"ch002_del05_two4_lm2_crp01_final_spread_consensus_block20": _E2_BLOCK}),
     ("experiment2", "experiment2_block_beam", {_E2_BLOCK_BEAM_NAME: _E2_BLOCK_BEAM}),
     ("experiment2", "experiment2_block_beam_j20", {_E2_BLOCK_BEAM_NAME: _E2_BLOCK_BEAM}),
