@@ -206,7 +206,7 @@ def to_inference_data(fit: Fit, list_index: int | None = None, vocab=None) -> az
         coords.update(category=np.arange(k), recognised=np.arange(k))
     sample_stats = {"log_joint": stats["log_joint"], "n_occupied": stats["n_occupied"],
                     "kappa_accept_prob": stats["accept_prob"]}
-    if stats.get("move_accepted") is not None and stats["move_accepted"].shape[-1] == len(MOVES):
+    if stats.get("move_accepted", np.empty(0)).shape[-1]:
         # ReSCAM+O with inference.role_moves: was each role exchange accepted in the draw's sweep
         sample_stats["role_move_accepted"] = stats["move_accepted"]
         coords["move"] = list(MOVES)

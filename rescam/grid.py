@@ -188,7 +188,11 @@ def load_experiment(path: str | Path) -> ExperimentConfig:
     ``config``, the base of ``[rescam]``, and ``language``, an experiment file whose ``[language]``
     is the base of this one's (so a comparison config says only what it changes)."""
     path = Path(path)
-    data = _read_toml(path, str(path))
+    return _experiment_from_data(_read_toml(path, str(path)), path)
+
+
+def _experiment_from_data(data: dict, path: Path) -> ExperimentConfig:
+    """:func:`load_experiment` of the already-read TOML ``data`` of ``path``."""
     table = data.get("experiment")
     if isinstance(table, dict) and "config" in table:
         table = dict(table)
@@ -275,7 +279,8 @@ def _check_stored(out: Path, exp: ExperimentConfig, force: bool) -> None:
     path = out / EXPERIMENT
     if force or not path.exists():
         return
-    stored, new = (e.model_dump(mode="json") for e in (load_experiment(path), exp))
+    raw = _read_toml(path, str(path))
+    stored, new = (e.model_dump(mode="json") for e in (_experiment_from_data(raw, path), exp))
     for table in (stored["experiment"], new["experiment"]):
         del table["trials"], table["baseline"]
     diff = _differences(stored, new)
@@ -284,7 +289,7 @@ def _check_stored(out: Path, exp: ExperimentConfig, force: bool) -> None:
                           f"{', '.join(diff)}); use another output directory, or --force to run there anyway")
     # A key the stored file lacks was added to the config after these results were written: loading
     # filled in today's default, so the comparison above cannot tell whether the stored rows ran with it
-    unset = _unset(new["rescam"], tomllib.loads(path.read_text()).get("rescam", {}), "rescam.")
+    unset = _unset(new["rescam"], raw.get("rescam", {}), "rescam.")
     if unset:
         warnings.warn(f"{path} has no value for {', '.join(unset)} (keys added after these results were "
                       f"written); cells still to run use these defaults, which may not be what the stored rows "

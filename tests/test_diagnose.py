@@ -102,23 +102,31 @@ def test_report_structure(table8_run, tmp_path):
 
 
 def test_rescam_o_run_reports_each_role_moves_acceptance(tmp_path):
-    """A ReSCAM+O TRUEWORDS run (Experiment II scenes, moves on by default) reports, per move and
-    per chain, the share of draws whose sweep accepted it: the means of the run's own flags."""
+    """A ReSCAM+O TRUEWORDS run (Experiment II scenes, moves on by default) stores each sweep's
+    flags [chain, draw, move], and the report gives, per move and per chain, the share of draws that
+    accepted it. On these words the moves are never accepted, so the run's flags are replaced by a
+    known pattern that a wrong axis or move order would report differently."""
     cfg = load_config(overrides={"inference.num_warmup": 5, "inference.num_samples": 10,
                                  "inference.num_chains": 2, "inference.seed": 0})
     assert cfg.inference.role_moves
     out = tmp_path / "run"
     write_run(learn(simulate_experiment2(3, seed=0), cfg, objects=True), out, cfg)
+    idata = az.from_netcdf(str(out / "posterior.nc"))
+    assert idata.sample_stats["role_move_accepted"].shape == (2, 10, len(MOVES))
+    flags = np.zeros((2, 10, len(MOVES)), bool)
+    flags[0, :, 0] = True          # location_object: every draw of chain 0, none of chain 1
+    flags[1, :5, 1] = True         # location_other: half of chain 1's draws
+    idata.sample_stats["role_move_accepted"].values = flags         # object_other: never
+    idata = az.InferenceData(posterior=idata.posterior.load(), sample_stats=idata.sample_stats.load())
+    (out / "posterior.nc").unlink()
+    idata.to_netcdf(str(out / "posterior.nc"), engine="h5netcdf")
     rep = diagnose(out)
-    flags = az.from_netcdf(str(out / "posterior.nc")).sample_stats["role_move_accepted"].values  # [2, 10, 3]
-    assert flags.shape == (2, 10, len(MOVES))
-    assert rep.role_move_accept == {m: float(flags[..., i].mean()) for i, m in enumerate(MOVES)}
-    assert rep.role_move_accept_by_chain == {m: tuple(float(a) for a in flags[..., i].mean(1))
-                                             for i, m in enumerate(MOVES)}
+    assert rep.role_move_accept == {"location_object": 0.5, "location_other": 0.25, "object_other": 0.0}
+    assert rep.role_move_accept_by_chain == {"location_object": (1.0, 0.0), "location_other": (0.0, 0.5),
+                                             "object_other": (0.0, 0.0)}
     text = rep.report_path.read_text()
     assert "## Role-exchange moves (ReSCAM+O)" in text
-    for m in MOVES:
-        assert f"| {m} | {rep.role_move_accept[m]:.3f} |" in text
+    assert "| location_object | 0.500 | 1.000, 0.000 |" in text and "| location_other | 0.250 | 0.000, 0.500 |" in text
     assert json.loads(rep.summary_path.read_text())["role_move_accept"] == rep.role_move_accept
 
 

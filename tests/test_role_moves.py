@@ -192,10 +192,9 @@ def test_module_docstring_example_runs():
 
 def _symmetric_fit(role_moves: bool, model: str = "rescam+o"):
     """A short vectorised fit on 6 scenes all reading 'a b c' (every role reading equally probable,
-    as in the test above), through ``numpyro.infer.MCMC`` with the kernel's stats as extra fields."""
-    from numpyro.infer import MCMC
-
-    from rescam.inference.fit import MODELS, STATS, Fit
+    as in the test above), through the jitted driver ``fit.run_chains`` (the same draws and stats as
+    ``numpyro.infer.MCMC``, tests/test_driver.py; the MCMC path is tests/test_diagnose.py's)."""
+    from rescam.inference.fit import MODELS, Fit, run_chains
 
     cfg = load_config(overrides={"model": {"s_max": S}, "inference": {"role_moves": role_moves},
                                  "priors": {"objects": {"categories": K}}})
@@ -205,12 +204,7 @@ def _symmetric_fit(role_moves: bool, model: str = "rescam+o"):
               word_mask=jnp.ones((6, 3), bool), hyper=hyper)
     if model == "rescam+o":
         kw["category"] = jnp.array([[0, 1]] * 3 + [[1, 0]] * 3, jnp.int32)
-    model_fn, kernel_class = MODELS[model]
-    mcmc = MCMC(kernel_class(model_fn), num_warmup=3, num_samples=8, num_chains=2, chain_method="vectorized",
-                progress_bar=False)
-    mcmc.run(jax.random.PRNGKey(0), extra_fields=STATS, **kw)
-    samples = {k: np.asarray(v) for k, v in mcmc.get_samples(group_by_chain=True).items()}
-    stats = {k: np.asarray(v) for k, v in mcmc.get_extra_fields(group_by_chain=True).items()}
+    samples, stats = jax.tree.map(np.asarray, run_chains(jax.random.PRNGKey(0), kw, 3, 8, 2, MODELS[model][1]))
     return Fit(samples, stats, hyper, None, 0.0)
 
 
