@@ -44,6 +44,24 @@ def test_paper_hyperparameters():
     assert (inf.num_warmup, inf.num_samples) == (50, 100)
 
 
+def test_best_words_preset_is_the_measured_setting():
+    """configs/best_words.toml is the condition experiment1_block_beam measured, key for key, and
+    Experiment II's best (experiment2_block_beam) is it plus the two-unit substitutions (with the
+    role moves off, as measured), so the preset's comment quotes numbers of this very setting."""
+    from rescam.grid import load_experiment
+
+    best = load_config(CONFIGS / "best_words.toml")
+    (e1,) = load_experiment(CONFIGS / "experiment1_block_beam.toml").conditions
+    assert load_experiment(CONFIGS / "experiment1_block_beam.toml").settings(e1.name)[0] == best
+    assert best != load_config() and best.iterative.selection == "consensus"
+    exp2 = load_experiment(CONFIGS / "experiment2_block_beam.toml")
+    (e2,) = exp2.conditions
+    expected = best.model_dump()
+    expected["segmentation"]["channel_two_edit_units"] = 4
+    expected["inference"]["role_moves"] = False
+    assert exp2.settings(e2.name)[0].model_dump() == expected
+
+
 def test_errors_name_the_key(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("[priors.kappa]\nfamily = 'gamma'\nrate = -1.0\n")
