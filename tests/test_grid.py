@@ -190,6 +190,9 @@ _EQ16 = {"final_channel": True}     # the same 'iterative' section without the c
         "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96": _beam96(_E1_BLOCK_CONSENSUS),
         "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96_sweeps50_warm5":
             _with(_beam96(_E1_BLOCK_CONSENSUS), "segmentation", sweeps=50, warm_sweeps=5)}),
+    ("experiment1", "experiment1_block_beam_fast", {
+        "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96_sweeps50_warm5":
+            _with(_beam96(_E1_BLOCK_CONSENSUS), "segmentation", sweeps=50, warm_sweeps=5)}),
     ("experiment1", "experiment1_block_beam_eq16", {
         "ch002_del05_lm2_crp01_final_spread_eq16_block20_beam96": {**_beam96(_E1_BLOCK_CONSENSUS), "iterative": _EQ16},
         # the paper's alpha^R as well: only settings the paper does not state differ
