@@ -51,8 +51,9 @@ def test_best_words_preset_is_the_measured_setting():
     from rescam.grid import load_experiment
 
     best = load_config(CONFIGS / "best_words.toml")
-    (e1,) = load_experiment(CONFIGS / "experiment1_block_beam.toml").conditions
-    assert load_experiment(CONFIGS / "experiment1_block_beam.toml").settings(e1.name)[0] == best
+    exp1 = load_experiment(CONFIGS / "experiment1_block_beam.toml")
+    (e1,) = exp1.conditions
+    assert exp1.settings(e1.name)[0] == best
     assert best != load_config() and best.iterative.selection == "consensus"
     exp2 = load_experiment(CONFIGS / "experiment2_block_beam.toml")
     (e2,) = exp2.conditions

@@ -165,6 +165,8 @@ _E2_BLOCK = _with(_E2_CONSENSUS, "segmentation", block_moves=20)
 _E2_BLOCK_BEAM_NAME = "ch002_del05_two4_lm2_crp01_final_spread_consensus_block20_beam96"
 _E2_BLOCK_BEAM = _beam96(_E2_BLOCK)
 _EQ16 = {"final_channel": True}     # the same 'iterative' section without the consensus
+_E1_BEST_HALF = _with(_beam96(_E1_BLOCK_CONSENSUS), "segmentation", sweeps=50, warm_sweeps=5)
+_E1_BEST_EQ16 = {**_beam96(_E1_BLOCK_CONSENSUS), "iterative": _EQ16}
 
 
 @pytest.mark.parametrize("grid_name, name, changed", [
@@ -188,16 +190,13 @@ _EQ16 = {"final_channel": True}     # the same 'iterative' section without the c
         "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96": _beam96(_E1_BLOCK_CONSENSUS)}),
     ("experiment1", "experiment1_block_beam_sweeps", {
         "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96": _beam96(_E1_BLOCK_CONSENSUS),
-        "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96_sweeps50_warm5":
-            _with(_beam96(_E1_BLOCK_CONSENSUS), "segmentation", sweeps=50, warm_sweeps=5)}),
+        "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96_sweeps50_warm5": _E1_BEST_HALF}),
     ("experiment1", "experiment1_block_beam_fast", {
-        "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96_sweeps50_warm5":
-            _with(_beam96(_E1_BLOCK_CONSENSUS), "segmentation", sweeps=50, warm_sweeps=5)}),
+        "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96_sweeps50_warm5": _E1_BEST_HALF}),
     ("experiment1", "experiment1_block_beam_eq16", {
-        "ch002_del05_lm2_crp01_final_spread_eq16_block20_beam96": {**_beam96(_E1_BLOCK_CONSENSUS), "iterative": _EQ16},
+        "ch002_del05_lm2_crp01_final_spread_eq16_block20_beam96": _E1_BEST_EQ16,
         # the paper's alpha^R as well: only settings the paper does not state differ
-        "ch002_del05_lm2_final_spread_eq16_block20_beam96":
-            {k: v for k, v in {**_beam96(_E1_BLOCK_CONSENSUS), "iterative": _EQ16}.items() if k != "priors"}}),
+        "ch002_del05_lm2_final_spread_eq16_block20_beam96": {k: v for k, v in _E1_BEST_EQ16.items() if k != "priors"}}),
     ("experiment2", "experiment2_block", {"ch002_del05_two4_lm2_crp01_final_spread_consensus_block20": _E2_BLOCK}),
     ("experiment2", "experiment2_block_beam", {_E2_BLOCK_BEAM_NAME: _E2_BLOCK_BEAM}),
     ("experiment2", "experiment2_block_beam_j20", {_E2_BLOCK_BEAM_NAME: _E2_BLOCK_BEAM}),
