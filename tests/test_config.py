@@ -45,20 +45,21 @@ def test_paper_hyperparameters():
 
 
 def test_best_words_preset_is_the_measured_setting():
-    """configs/best_words.toml is the condition experiment1_block_beam measured, key for key, and
-    Experiment II's best (experiment2_block_beam) is it plus the two-unit substitutions (with the
-    role moves off, as measured), so the preset's comment quotes numbers of this very setting."""
+    """configs/best_words.toml is the condition experiment1_block_beam_fast measured (and
+    experiment1_block_beam_sweeps' half-sweep one), key for key, and Experiment II's best
+    (experiment2_block_beam) is it with the full sweeps, the two-unit substitutions and the role
+    moves off, as measured; so the preset's comment quotes numbers of this very setting."""
     from rescam.grid import load_experiment
 
     best = load_config(CONFIGS / "best_words.toml")
-    exp1 = load_experiment(CONFIGS / "experiment1_block_beam.toml")
-    (e1,) = exp1.conditions
-    assert exp1.settings(e1.name)[0] == best
+    for name, k in (("experiment1_block_beam_fast", 0), ("experiment1_block_beam_sweeps", 1)):
+        exp = load_experiment(CONFIGS / f"{name}.toml")
+        assert exp.settings(exp.conditions[k].name)[0] == best, name
     assert best != load_config() and best.iterative.selection == "consensus"
     exp2 = load_experiment(CONFIGS / "experiment2_block_beam.toml")
     (e2,) = exp2.conditions
-    expected = best.model_dump()
-    expected["segmentation"]["channel_two_edit_units"] = 4
+    expected, default = best.model_dump(), load_config().segmentation
+    expected["segmentation"].update(channel_two_edit_units=4, sweeps=default.sweeps, warm_sweeps=default.warm_sweeps)
     expected["inference"]["role_moves"] = False
     assert exp2.settings(e2.name)[0].model_dump() == expected
 
