@@ -165,8 +165,9 @@ _E2_BLOCK = _with(_E2_CONSENSUS, "segmentation", block_moves=20)
 _E2_BLOCK_BEAM_NAME = "ch002_del05_two4_lm2_crp01_final_spread_consensus_block20_beam96"
 _E2_BLOCK_BEAM = _beam96(_E2_BLOCK)
 _EQ16 = {"final_channel": True}     # the same 'iterative' section without the consensus
-_E1_BEST_HALF = _with(_beam96(_E1_BLOCK_CONSENSUS), "segmentation", sweeps=50, warm_sweeps=5)
-_E1_BEST_EQ16 = {**_beam96(_E1_BLOCK_CONSENSUS), "iterative": _EQ16}
+_E1_BEST = _beam96(_E1_BLOCK_CONSENSUS)   # experiment1_block_beam's condition, issue 4's best setting
+_E1_BEST_HALF = _with(_E1_BEST, "segmentation", sweeps=50, warm_sweeps=5)
+_E1_BEST_EQ16 = {**_E1_BEST, "iterative": _EQ16}
 
 
 @pytest.mark.parametrize("grid_name, name, changed", [
@@ -187,9 +188,9 @@ _E1_BEST_EQ16 = {**_beam96(_E1_BLOCK_CONSENSUS), "iterative": _EQ16}
         "ch002_del05_lm2_crp01_final_spread_block20": {**_E1_BLOCK_CONSENSUS, "iterative": _EQ16},
         "ch002_del05_lm2_crp01_final_spread_consensus_block20": _E1_BLOCK_CONSENSUS}),
     ("experiment1", "experiment1_block_beam", {
-        "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96": _beam96(_E1_BLOCK_CONSENSUS)}),
+        "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96": _E1_BEST}),
     ("experiment1", "experiment1_block_beam_sweeps", {
-        "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96": _beam96(_E1_BLOCK_CONSENSUS),
+        "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96": _E1_BEST,
         "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96_sweeps50_warm5": _E1_BEST_HALF}),
     ("experiment1", "experiment1_block_beam_fast", {
         "ch002_del05_lm2_crp01_final_spread_consensus_block20_beam96_sweeps50_warm5": _E1_BEST_HALF}),
