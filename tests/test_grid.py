@@ -208,6 +208,9 @@ _E1_BEST_EQ16 = {**_E1_BEST, "iterative": _EQ16}
                                         "block_beam_per005": _with(_E2_BLOCK_BEAM, "recognizer", per=0.05)}),
     ("experiment2", "experiment2_block_beam_eq16", {
         "ch002_del05_two4_lm2_crp01_final_spread_eq16_block20_beam96": {**_E2_BLOCK_BEAM, "iterative": _EQ16}}),
+    ("experiment2", "experiment2_block_beam_length", {
+        "ch002_del05_two4_lm2_crp01_final_spread_consensus_block20_beam96_len45":
+            _with(_E2_BLOCK_BEAM, "segmentation", length_mean=4.5)}),
     ("experiment2", "experiment2_block_beam_weighted", {
         "ch002_del05_two4_lm2_crp01_final_spread_consensus_w1_block20_beam96":
             _with(_E2_BLOCK_BEAM, "iterative", consensus_weight=1.0)}),
