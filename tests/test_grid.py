@@ -211,8 +211,6 @@ _E1_BEST_EQ16 = {**_E1_BEST, "iterative": _EQ16}
     ("experiment2", "experiment2_block_beam_eq16", {
         "ch002_del05_two4_lm2_crp01_final_spread_eq16_block20_beam96": {**_E2_BLOCK_BEAM, "iterative": _EQ16}}),
     ("experiment2", "experiment2_block_beam_length", {_E2_LENGTH_NAME: _E2_LENGTH}),
-    ("experiment2", "experiment2_block_beam_length_heldout", {_E2_LENGTH_NAME: _E2_LENGTH}),
-    ("experiment2_madeup", "experiment2_madeup_block_beam_length", {_E2_LENGTH_NAME: _E2_LENGTH}),
     ("experiment2", "experiment2_block_beam_weighted", {
         "ch002_del05_two4_lm2_crp01_final_spread_consensus_w1_block20_beam96":
             _with(_E2_BLOCK_BEAM, "iterative", consensus_weight=1.0)}),
