@@ -164,8 +164,6 @@ _E2_CONSENSUS = _with(_E1_CONSENSUS, "segmentation", channel_two_edit_units=4)
 _E2_BLOCK = _with(_E2_CONSENSUS, "segmentation", block_moves=20)
 _E2_BLOCK_BEAM_NAME = "ch002_del05_two4_lm2_crp01_final_spread_consensus_block20_beam96"
 _E2_BLOCK_BEAM = _beam96(_E2_BLOCK)
-_E2_LENGTH_NAME = _E2_BLOCK_BEAM_NAME + "_len45"
-_E2_LENGTH = _with(_E2_BLOCK_BEAM, "segmentation", length_mean=4.5)   # a longer word-length prior
 _EQ16 = {"final_channel": True}     # the same 'iterative' section without the consensus
 _E1_BEST = _beam96(_E1_BLOCK_CONSENSUS)   # experiment1_block_beam's condition, issue 4's best setting
 _E1_BEST_HALF = _with(_E1_BEST, "segmentation", sweeps=50, warm_sweeps=5)
@@ -210,7 +208,8 @@ _E1_BEST_EQ16 = {**_E1_BEST, "iterative": _EQ16}
                                         "block_beam_per005": _with(_E2_BLOCK_BEAM, "recognizer", per=0.05)}),
     ("experiment2", "experiment2_block_beam_eq16", {
         "ch002_del05_two4_lm2_crp01_final_spread_eq16_block20_beam96": {**_E2_BLOCK_BEAM, "iterative": _EQ16}}),
-    ("experiment2", "experiment2_block_beam_length", {_E2_LENGTH_NAME: _E2_LENGTH}),
+    ("experiment2", "experiment2_block_beam_length", {
+        _E2_BLOCK_BEAM_NAME + "_len45": _with(_E2_BLOCK_BEAM, "segmentation", length_mean=4.5)}),
     ("experiment2", "experiment2_block_beam_weighted", {
         "ch002_del05_two4_lm2_crp01_final_spread_consensus_w1_block20_beam96":
             _with(_E2_BLOCK_BEAM, "iterative", consensus_weight=1.0)}),
