@@ -65,8 +65,8 @@ def parts(hyper: Hyper):
     """name -> f(key, data, sites) -> sites, one part of the sweep of one list."""
     pr, s, v = hyper.cfg.priors, hyper.s_max, hyper.vocab_size
     kernel = ReSCAMGibbs()
-    kernel._num_warmup = 50
-    start = jnp.array([1.0, 25.0], jnp.float32)
+    kernel._num_warmup = 50                      # what MCMC's init sets; the sweeps below are at
+    start = jnp.array([1.0, 25.0], jnp.float32)  # i = 100, after warm-up: no adaptation, no held distance
 
     def gamma_draws(k, d, x):
         shapes = jnp.concatenate([cond.phi_concentration(d, x["C"], x["z"], s, v, pr.words.beta_R).ravel(),
