@@ -13,7 +13,7 @@ from pathlib import Path
 
 from rescam.machine import machine_info, machine_label
 
-__all__ = ["load_average", "run_line", "emit"]
+__all__ = ["load_average", "run_line", "markdown_table", "emit"]
 
 
 def load_average() -> str:
@@ -29,6 +29,13 @@ def run_line(detail: str = "") -> str:
     line = (f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC; {machine_label(machine_info())}; "
             f"load average {load_average()}")
     return f"{line}; {detail}" if detail else line
+
+
+def markdown_table(header, rows) -> str:
+    """A Markdown table of ``header`` and ``rows`` (cells as ``str``), without a final newline."""
+    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(out)
 
 
 def emit(text: str, out: Path | None) -> None:

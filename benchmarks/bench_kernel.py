@@ -125,7 +125,7 @@ from rescam.models.distributions import ChineseRestaurantProcess  # noqa: E402
 from rescam.models.rescam import Hyper, rescam_model  # noqa: E402
 from rescam.scenes import simulate_experiment1  # noqa: E402
 
-from _report import emit, load_average  # noqa: E402
+from _report import emit, load_average, markdown_table as table  # noqa: E402
 
 CFG = load_config(overrides={"model.s_max": 10})
 
@@ -376,14 +376,8 @@ def sweep_timer(a, w, chains: int, sweeps: int, repeats: int):
 
 
 # ---------------------------------------------------------------------------------------------
-# Markdown
+# Markdown (tables: _report.markdown_table)
 # ---------------------------------------------------------------------------------------------
-def table(header: list[str], rows: list[list[str]]) -> str:
-    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
-    return "\n".join(out)
-
-
 def f1(x):
     return f"{x:.1f}"
 

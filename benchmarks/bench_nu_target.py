@@ -37,7 +37,7 @@ from rescam.jaxsetup import configure_jax
 from rescam.machine import machine_info, machine_label
 from rescam.scenes import simulate_experiment1
 
-from _report import emit  # noqa: E402
+from _report import emit, markdown_table  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_word_marginal import _lists, best_fit  # noqa: E402
@@ -80,11 +80,10 @@ def main(argv=None) -> None:
         rows.append([f"ReSCAM fit, J = {j}, 10 lists, T = {ids.shape[2]}", f"{old:.2f}", f"{new:.2f}",
                      f"{old / new:.2f}", "same discrete draws" if same else "draws part (float rounding)"])
     head = ["what", "difference form [s]", "product form [s]", "ratio", "check"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)] + ["| " + " | ".join(r) + " |" for r in rows]
     text = (f"# The nu move's target: cos(theta - a) as products vs differences ({time.strftime('%Y-%m-%d %H:%M')})\n\n"
             f"Machine: {machine_label(machine_info())}.\n\n"
             f"Command: `.venv/bin/python benchmarks/bench_nu_target.py`. Best of {args.repeats}; seconds of wall "
-            "time (other work may share the cores, so only the ratio counts).\n\n" + "\n".join(lines) + "\n")
+            "time (other work may share the cores, so only the ratio counts).\n\n" + markdown_table(head, rows) + "\n")
     emit(text, args.out)
 
 

@@ -55,6 +55,8 @@ from rescam.lexicon.segmenter import Segmenter, SegmenterSettings
 from rescam.lexicon.segmenter_reference import ReferenceSegmenter
 from rescam.scenes import simulate_experiment1
 
+from _report import markdown_table as table
+
 LOCATION_WORDS = ("mae", "ushiro", "migi", "hidari")
 SCENE_SEEDS = tuple(range(10))       # corpus copy i uses simulate_experiment1(4, seed=i)
 RECOGNIZER_SEED = 0
@@ -92,12 +94,6 @@ def syllable_lattices(names, phons, per, density):
     if missing:
         raise RuntimeError(f"syllable lattices use labels outside the unit inventory: {sorted(missing)[:5]}")
     return syl
-
-
-def table(header, rows) -> str:
-    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
-    return "\n".join(out)
 
 
 def _jit_warmup():

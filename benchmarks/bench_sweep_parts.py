@@ -43,7 +43,7 @@ from rescam.models.rescam import Hyper
 from rescam.scenes import simulate_experiment1
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _report import emit, run_line  # noqa: E402
+from _report import emit, markdown_table, run_line  # noqa: E402
 from bench_word_marginal import _lists  # noqa: E402
 
 SWEEPS = 150
@@ -142,11 +142,10 @@ def main(argv=None) -> None:
     cfg = load_config()
     rows = [r for j in args.candidates for r in measure(j, cfg, args.repeats)]
     head = ["shape (10 lists)", "part", "ms per sweep of the 10 lists", "share of the whole sweep"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)] + ["| " + " | ".join(r) + " |" for r in rows]
     text = (f"# Parts of a ReSCAM concept-learning sweep\n\n{run_line()}\n\n"
             f"Command: `.venv/bin/python benchmarks/bench_sweep_parts.py`. Best of {args.repeats} runs of "
             f"{SWEEPS} sweeps; other work may share the cores, so only the shares count.\n\n"
-            + "\n".join(lines) + "\n")
+            + markdown_table(head, rows) + "\n")
     emit(text, args.out)
 
 

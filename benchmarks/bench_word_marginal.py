@@ -46,7 +46,7 @@ from rescam.jaxsetup import configure_jax
 from rescam.machine import machine_info, machine_label
 from rescam.scenes import simulate_experiment2
 
-from _report import emit  # noqa: E402
+from _report import emit, markdown_table  # noqa: E402
 
 L, N, S, K, V = 10, 76, 10, 5, 128
 AXES = (co.DataO(None, None, None, 0, 0, None), 0, 0, 0)     # vmap over the word lists
@@ -183,12 +183,11 @@ def main(argv=None) -> None:
     rows = part_a((8,) if args.quick else (4, 8, 16, 24), repeats) + part_b(repeats, 0.25)
     head = ["what", "pair table [s]", "factored, dense leave-one-out [s]", "factored, O(T) leave-one-out [s]",
             "pair table / O(T)", "dense / O(T)", "check"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)] + ["| " + " | ".join(r) + " |" for r in rows]
     text = (f"# ReSCAM+O word-position sum: pair table vs factored ({time.strftime('%Y-%m-%d %H:%M')})\n\n"
             f"Machine: {machine_label(machine_info())}.\n\n"
             f"Command: `.venv/bin/python benchmarks/bench_word_marginal.py{' --quick' if args.quick else ''}`. "
             f"Best of {repeats}; seconds of wall time on this machine (other work may share its cores).\n\n"
-            + "\n".join(lines) + "\n")
+            + markdown_table(head, rows) + "\n")
     emit(text, args.out)
 
 
