@@ -156,16 +156,19 @@ class _Timer:
 
 
 # --------------------------------------------------------------------------------- (i)
-def recognize_lattices(phon, cfg: RescamConfig, lm, words, variants=None):
+def recognize_lattices(phon, cfg: RescamConfig, lm, words, variants=None, nbest: bool = False):
     """Speech recognition with LM ``lm`` over a lexicon of every syllable plus ``words``; the word
     lattices keep the paths within ``iterative.lattice_beam`` of the best, as a recognizer's beam
     search would (the LM composition otherwise multiplies the paths by the LM states: at J=3 about
     3x the segments of the uniform-LM lattices, and 3x the segmentation time).  ``variants``: extra
-    pronunciations (word -> phoneme strings) at the channel's weight ``segmentation.channel_eps``."""
+    pronunciations (word -> phoneme strings) at the channel's weight ``segmentation.channel_eps``.
+    ``nbest``: also each utterance's ``recognition.n_best`` best word sequences, ranked on the
+    unpruned lattice (only the final recognition reads them)."""
     score = math.log(cfg.segmentation.channel_eps) if variants else 0.0
     lexicon = Lexicon(build_lexicon(words), variants=variants, variant_score=score)
     lm = lm or _uniform_lm()
-    recs = recognize_corpus(phon, lexicon, lm, **recognition_kwargs(cfg.recognition))
+    kwargs = recognition_kwargs(cfg.recognition)
+    recs = recognize_corpus(phon, lexicon, lm, **(kwargs if nbest else {**kwargs, "n_best": 0}))
     beam = cfg.iterative.lattice_beam
     if math.isfinite(beam):
         r = cfg.recognition
@@ -188,7 +191,7 @@ def recognize_words(phon, cfg: RescamConfig, lm, words, sentences=()) -> list[li
     variants = None
     if cfg.iterative.final_channel:
         variants = pronunciation_variants(sentences, syllable_lexicon().values(), channel_from_config(cfg))
-    _, recs = recognize_lattices(phon, cfg, lm, words, variants)
+    _, recs = recognize_lattices(phon, cfg, lm, words, variants, nbest=True)
     out = [list(r.best) for r in recs]
     for r, utt in zip(recs, out):
         if not utt:

@@ -14,6 +14,7 @@ names the lattice and the field.
 from __future__ import annotations
 
 import heapq
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,6 +26,23 @@ EPS = "<eps>"
 
 class LatticeError(ValueError):
     """A malformed lattice; the message names the lattice (file / utterance) and the field."""
+
+
+_LOG2 = math.log(2.0)
+
+
+def logaddexp(x: float, y: float) -> float:
+    """``log(exp(x) + exp(y))`` of two Python floats: NumPy's ``npy_logaddexp`` step for step (the
+    same libm ``exp`` and ``log1p``), so the same double as ``float(np.logaddexp(x, y))``
+    (``tests/test_lattice.py``), without a NumPy scalar call per log-add in the lattice loops."""
+    if x == y:          # also -inf, -inf
+        return x + _LOG2
+    d = x - y
+    if d > 0:
+        return x + math.log1p(math.exp(-d))
+    if d <= 0:
+        return y + math.log1p(math.exp(d))
+    return d            # NaN
 
 
 def _logsumexp(values: np.ndarray) -> float:
@@ -231,21 +249,21 @@ class Lattice:
 
     def _kbest_paths(self, k: int, w: np.ndarray) -> list[tuple[float, list[int]]]:
         out = self.out_arcs()
+        dst, wl = self.dst.tolist(), w.tolist()     # Python floats: the same double sums as NumPy's
         # best[v]: list of (score, arc, rank in best[dst]) sorted best first
         best: list[list[tuple[float, int, int]]] = [[] for _ in range(self.n_nodes)]
         best[self.end] = [(0.0, -1, -1)]
-        for v in self._topo[::-1]:
+        for v in reversed(self._topo.tolist()):
             if v == self.end:
                 continue
-            cands = [(w[a] + best[self.dst[a]][r][0], a, r)
-                     for a in out[v] for r in range(len(best[self.dst[a]]))]
+            cands = [(wl[a] + sfx[0], a, r) for a in out[v] for r, sfx in enumerate(best[dst[a]])]
             best[v] = heapq.nlargest(k, cands, key=lambda c: c[0])
         paths = []
         for score, a, r in best[self.start]:
             arcs = []
             while a >= 0:
                 arcs.append(a)
-                a, r = best[self.dst[a]][r][1], best[self.dst[a]][r][2]
+                a, r = best[dst[a]][r][1], best[dst[a]][r][2]
             paths.append((float(score), arcs))
         return paths
 
@@ -253,10 +271,12 @@ class Lattice:
               acoustic_scale: float = 1.0, lm_scale: float = 1.0) -> "Lattice":
         """Drop arcs whose posterior is below ``min_posterior`` or whose best path through them
         scores more than ``beam`` (log units) below the best path; unreachable nodes go too."""
-        alpha = self.forward(acoustic_scale, lm_scale)
-        beta = self.backward(acoustic_scale, lm_scale)
         w = self.scores(acoustic_scale, lm_scale)
-        keep = np.exp(alpha[self.src] + w + beta[self.dst] - alpha[self.end]) >= min_posterior
+        keep = np.ones(self.n_arcs, bool)
+        if min_posterior > 0:       # every posterior is >= 0: no forward-backward needed
+            alpha = self.forward(acoustic_scale, lm_scale)
+            beta = self.backward(acoustic_scale, lm_scale)
+            keep = np.exp(alpha[self.src] + w + beta[self.dst] - alpha[self.end]) >= min_posterior
         if beam is not None:
             va, vb = self._viterbi_both(w)
             through = va[self.src] + w + vb[self.dst]
@@ -265,33 +285,36 @@ class Lattice:
         return self.subset(np.flatnonzero(keep))
 
     def _viterbi_both(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        va = np.full(self.n_nodes, -np.inf); va[self.start] = 0.0
-        vb = np.full(self.n_nodes, -np.inf); vb[self.end] = 0.0
+        # Python floats: the same IEEE double sums and maxima as NumPy's, without an array per node
+        va = [-math.inf] * self.n_nodes; va[self.start] = 0.0
+        vb = [-math.inf] * self.n_nodes; vb[self.end] = 0.0
         inc, out = self.in_arcs(), self.out_arcs()
-        for v in self._topo:
+        src, dst, wl, topo = self.src.tolist(), self.dst.tolist(), w.tolist(), self._topo.tolist()
+        for v in topo:
             if inc[v] and v != self.start:
-                arcs = np.asarray(inc[v]); va[v] = np.max(va[self.src[arcs]] + w[arcs])
-        for v in self._topo[::-1]:
+                va[v] = max(va[src[a]] + wl[a] for a in inc[v])
+        for v in reversed(topo):
             if out[v] and v != self.end:
-                arcs = np.asarray(out[v]); vb[v] = np.max(vb[self.dst[arcs]] + w[arcs])
-        return va, vb
+                vb[v] = max(vb[dst[a]] + wl[a] for a in out[v])
+        return np.asarray(va), np.asarray(vb)
 
     def subset(self, arcs) -> "Lattice":
         """The lattice of the given arcs, trimmed to nodes on a start -> end path, renumbered."""
         arcs = np.asarray(arcs, dtype=np.int64)
         src, dst = self.src[arcs], self.dst[arcs]
         # keep arcs on some start->end path within the subset
-        fwd = np.zeros(self.n_nodes, bool); fwd[self.start] = True
-        bwd = np.zeros(self.n_nodes, bool); bwd[self.end] = True
+        fwd = [False] * self.n_nodes; fwd[self.start] = True
+        bwd = [False] * self.n_nodes; bwd[self.end] = True
         rank = np.empty(self.n_nodes, np.int64); rank[self._topo] = np.arange(self.n_nodes)
-        order = np.argsort(rank[src], kind="stable")
+        order = np.argsort(rank[src], kind="stable").tolist()
+        sl, dl = src.tolist(), dst.tolist()
         for i in order:
-            if fwd[src[i]]:
-                fwd[dst[i]] = True
-        for i in order[::-1]:
-            if bwd[dst[i]]:
-                bwd[src[i]] = True
-        ok = fwd[src] & bwd[dst]
+            if fwd[sl[i]]:
+                fwd[dl[i]] = True
+        for i in reversed(order):
+            if bwd[dl[i]]:
+                bwd[sl[i]] = True
+        ok = np.asarray(fwd, bool)[src] & np.asarray(bwd, bool)[dst]
         arcs = arcs[ok]
         nodes = np.unique(np.concatenate([[self.start, self.end], self.src[arcs], self.dst[arcs]]))
         remap = -np.ones(self.n_nodes, np.int64); remap[nodes] = np.arange(nodes.size)
@@ -327,7 +350,7 @@ class Lattice:
                     if v in cl:
                         # Merge the *totals* (log-adding ac and lm separately overcounts); the
                         # lm of the better path is kept and the rest of the sum goes into ac.
-                        total = np.logaddexp(cl[v][0] + cl[v][1], ta + tl)
+                        total = logaddexp(cl[v][0] + cl[v][1], ta + tl)
                         tl = cl[v][1] if cl[v][0] + cl[v][1] >= ta + tl else tl
                         ta = total - tl
                     cl[v] = (float(ta), float(tl))

@@ -72,7 +72,8 @@ def syllable_lattices(lattices, cfg, *, lm=None, words=()) -> list[Lattice]:
     word lattices into syllable lattices (Sec. 3.3.1)."""
     lexicon = Lexicon(build_lexicon(words))
     lm = lm or UniformLM(tuple(syllable_lexicon().keys()))
-    recs = recognize_corpus(lattices, lexicon, lm, **recognition_kwargs(cfg.recognition))
+    kwargs = {**recognition_kwargs(cfg.recognition), "n_best": 0}     # the word lattices only
+    recs = recognize_corpus(lattices, lexicon, lm, **kwargs)
     return [word_to_syllable_lattice(r.word_lattice, lexicon) for r in recs]
 
 

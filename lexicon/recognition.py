@@ -14,7 +14,9 @@
     ``acoustic_scale * ac + lm_scale * lm`` (the lattice's ordinary total score, what
     :meth:`Lattice.nbest` ranks by) equals ``acoustic_scale * acoustic + lm_scale * lm +
     penalty`` per word, while ``lm`` stays the exact LM log probability.
-(c) **N-best** word sequences of the composed lattice (exact k-best, ``Lattice.nbest``).
+(c) **N-best** word sequences of the composed lattice (exact k-best, ``Lattice.nbest``);
+    ``n_best=0`` skips them, for callers that read only the word lattice (Algorithm 1's
+    iterations before the last: the lattice goes on to segmentation, the N-best nowhere).
 
 ``word_to_syllable_lattice`` then divides each word arc's score equally over the word's syllables
 (Sec. 3.3.1: the word lattices are converted to syllable lattices for unsupervised word
@@ -29,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .lattice import EPS, Lattice
+from .lattice import EPS, Lattice, logaddexp
 from .ngram import EOS, LanguageModel
 from .phonemes import JULIUS_PHONEMES, JULIUS_SPECIAL_MORAE, JULIUS_VOWELS, romaji_to_phonemes, \
     syllabify, syllable_inventory
@@ -138,11 +140,11 @@ class Lexicon:
                             continue
                         key, val = (w, c), s + ac
                         old = nxt.get(key)
-                        nxt[key] = val if old is None else float(np.logaddexp(old, val))
+                        nxt[key] = val if old is None else logaddexp(old, val)
                 for (w, c), s in nxt.items():
                     for word, score in ends[c]:
                         old = arcs.get((w, word))
-                        arcs[(w, word)] = s + score if old is None else float(np.logaddexp(old, s + score))
+                        arcs[(w, word)] = s + score if old is None else logaddexp(old, s + score)
                 frontier = nxt
             by_src[u] = [(w, word, s) for (w, word), s in arcs.items()]
         return by_src
@@ -161,6 +163,9 @@ class Recognition:
 
     @property
     def best(self) -> tuple[str, ...]:
+        if not self.nbest:
+            raise ValueError(f"{self.word_lattice.name}: recognised with n_best=0, so there is no best "
+                             "word sequence; recognise with n_best >= 1")
         return self.nbest[0][0]
 
 
@@ -182,15 +187,16 @@ def recognize(phoneme_lattice: Lattice, lexicon: Mapping | Lexicon, lm: Language
     if not acoustic_scale > 0:
         raise ValueError(f"acoustic_scale must be > 0 (the penalty is stored as penalty / acoustic_scale), "
                          f"got {acoustic_scale!r}")
-    if n_best < 1:
-        raise ValueError(f"n_best must be >= 1, got {n_best!r}")
+    if n_best < 0:
+        raise ValueError(f"n_best must be >= 0 (0: no N-best), got {n_best!r}")
     lex = lexicon if isinstance(lexicon, Lexicon) else Lexicon(lexicon)
     _check_labels(phoneme_lattice)
     lat = phoneme_lattice.remove_epsilons()
     word_lat = _compose(lat, lex.match(lat), lm, acoustic_scale, lm_scale, word_insertion_penalty, beam,
                         phoneme_lattice.name)
-    best = [(words[:-1] if words and words[-1] == EOS else words, score)
-            for words, score in word_lat.nbest(n_best, acoustic_scale=acoustic_scale, lm_scale=lm_scale)]
+    best = [] if n_best == 0 else [
+        (words[:-1] if words and words[-1] == EOS else words, score)
+        for words, score in word_lat.nbest(n_best, acoustic_scale=acoustic_scale, lm_scale=lm_scale)]
     return Recognition(word_lattice=word_lat, nbest=best, acoustic_scale=acoustic_scale, lm_scale=lm_scale,
                        word_insertion_penalty=word_insertion_penalty)
 
@@ -199,6 +205,9 @@ def recognize_corpus(lattices, lexicon, lm, **kwargs) -> list[Recognition]:
     """:func:`recognize` for every lattice, with the lexicon trie built once."""
     lex = lexicon if isinstance(lexicon, Lexicon) else Lexicon(lexicon)
     return [recognize(lat, lex, lm, **kwargs) for lat in lattices]
+
+
+_UNSPELLABLE = object()      # the "next state" of a word the LM gives probability 0
 
 
 def _compose(lat: Lattice, by_src, lm, acoustic_scale, lm_scale, penalty, beam, name) -> Lattice:
@@ -227,13 +236,14 @@ def _compose(lat: Lattice, by_src, lm, acoustic_scale, lm_scale, penalty, beam, 
             if beam is not None and vit[i] < top - beam:
                 continue
             for v, word, a in by_src[u]:
-                lp = lm.logprob_state(word, s)
-                if lp == -math.inf:
-                    continue
                 key = (s, word)
-                s2 = next_cache.get(key)
-                if s2 is None:
-                    s2 = next_cache[key] = lm.next_state(s, word)
+                step = next_cache.get(key)       # (log p(word | s), next state), once per pair
+                if step is None:
+                    lp = lm.logprob_state(word, s)
+                    step = next_cache[key] = (lp, _UNSPELLABLE if lp == -math.inf else lm.next_state(s, word))
+                lp, s2 = step
+                if s2 is _UNSPELLABLE:
+                    continue
                 j = node_for(v, s2)
                 src.append(i); dst.append(j); labels.append(word); ac.append(a + pen_ac); lmv.append(lp)
                 score = vit[i] + acoustic_scale * a + lm_scale * lp + penalty

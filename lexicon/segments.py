@@ -15,10 +15,11 @@ which also interns words (unit-id tuples) with ids 0 = BOS and 1 = EOS reserved.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from operator import itemgetter
 
 import numpy as np
 
-from rescam.lexicon.lattice import Lattice, LatticeError
+from rescam.lexicon.lattice import Lattice, LatticeError, logaddexp
 
 
 class Vocabulary:
@@ -126,27 +127,33 @@ def lattice_segments(lat: Lattice, vocab: Vocabulary, *, max_units: int, max_pat
     # By default only acoustic scores count: the segmenter's word model takes the place of the
     # recognition LM whose scores the lattice may carry in ``lm`` (lm_scale > 0 keeps them).
     score = acoustic_scale * lat.ac + lm_scale * lat.lm
-    out: list[list[int]] = [[] for _ in range(lat.n_nodes)]
-    for a in range(lat.n_arcs):
-        out[int(src[a])].append(a)
+    # each arc as Python (end node, unit, score): the walk below adds the same doubles NumPy would
+    arc_of = list(zip(dst.tolist(), lab_id.tolist(), score.tolist()))
+    out: list[list[tuple[int, int, float]]] = [[] for _ in range(lat.n_nodes)]
+    for a, s in enumerate(src.tolist()):
+        out[s].append(arc_of[a])
     starts, ends, words, acs = [], [], [], []
+    word_id = vocab.word_id
     for u in range(lat.n_nodes - 1):
         frontier: dict[tuple[int, tuple[int, ...]], float] = {(u, ()): 0.0}
         for _ in range(max_units):
             nxt: dict[tuple[int, tuple[int, ...]], float] = {}
             for (v, units), sc in frontier.items():
-                for a in out[v]:
-                    key = (int(dst[a]), units + (int(lab_id[a]),))
-                    val = sc + score[a]
+                for w, lab, arc_score in out[v]:
+                    key = (w, units + (lab,))
+                    val = sc + arc_score
                     old = nxt.get(key)
-                    nxt[key] = val if old is None else float(np.logaddexp(old, val))
+                    nxt[key] = val if old is None else logaddexp(old, val)
             if not nxt:
                 break
             if len(nxt) > max_paths:
-                keep = sorted(nxt.items(), key=lambda kv: -kv[1])[:max_paths]
+                # best first, ties in insertion order (a stable sort, reversed, keeps it)
+                keep = sorted(nxt.items(), key=itemgetter(1), reverse=True)[:max_paths]
                 nxt = dict(keep)
             for (v, units), sc in nxt.items():
-                starts.append(u); ends.append(v); words.append(vocab.intern(units)); acs.append(sc)
+                w = word_id.get(units)          # intern's lookup, without a call for known words
+                starts.append(u); ends.append(v); words.append(vocab.intern(units) if w is None else w)
+                acs.append(sc)
             frontier = nxt
     longest = _longest_path(lat.n_nodes, src, dst)
     return (np.asarray(starts, np.int64), np.asarray(ends, np.int64), np.asarray(words, np.int64),
@@ -154,10 +161,11 @@ def lattice_segments(lat: Lattice, vocab: Vocabulary, *, max_units: int, max_pat
 
 
 def _longest_path(n: int, src: np.ndarray, dst: np.ndarray) -> int:
-    best = np.zeros(n, np.int64)
-    for a in np.argsort(src, kind="stable"):
-        best[dst[a]] = max(best[dst[a]], best[src[a]] + 1)
-    return int(best[n - 1])
+    best = [0] * n
+    sl, dl = src.tolist(), dst.tolist()
+    for a in np.argsort(src, kind="stable").tolist():
+        best[dl[a]] = max(best[dl[a]], best[sl[a]] + 1)
+    return best[n - 1]
 
 
 def corpus_segments(lattices, vocab: Vocabulary, *, max_units: int = 8, max_paths: int = 24,

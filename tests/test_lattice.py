@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rescam.lexicon.lattice import EPS, Lattice, LatticeError
+from rescam.lexicon.lattice import EPS, Lattice, LatticeError, logaddexp
 
 SETTINGS = settings(max_examples=100, deadline=None)
 
@@ -188,3 +188,14 @@ def test_linear_rejects_empty():
 def test_nbest_rejects_bad_n():
     with pytest.raises(ValueError):
         _lat().nbest(0)
+
+
+def test_scalar_logaddexp_is_numpys_bit_for_bit():
+    """The lattice loops log-add Python floats with ``logaddexp``; it must give NumPy's double
+    exactly, or the segments' scores (and every draw downstream) would move in the last bits."""
+    rng = np.random.default_rng(0)
+    x = np.concatenate([rng.normal(-50, 40, 20000), rng.normal(0, 1, 20000), [-np.inf, -np.inf, 0.0, 3.0]])
+    y = np.concatenate([x[:20000] + rng.normal(0, 5, 20000), x[20000:40000] * (1 + 1e-12), [-np.inf, 1.0, 0.0, -np.inf]])
+    got = np.array([logaddexp(a, b) for a, b in zip(x.tolist(), y.tolist())])
+    want = np.logaddexp(x, y)
+    assert np.array_equal(got, want) and np.array_equal(np.array([logaddexp(b, a) for a, b in zip(x, y)]), want)

@@ -35,6 +35,21 @@ def test_trained_lm_recognises_the_words():
     assert scores == sorted(scores, reverse=True)
 
 
+def test_no_nbest_gives_the_same_word_lattice():
+    """``n_best=0`` (Algorithm 1 before its last iteration) skips the N-best, nothing else."""
+    lex = build_lexicon(WORDS)
+    lm = KneserNeyLM.fit(["kokowa mae dane"] * 5, vocab=lex)
+    full, bare = (recognize(_linear("kokowamaedane"), lex, lm, n_best=n) for n in (10, 0))
+    assert bare.nbest == [] and full.nbest
+    for f in ("src", "dst", "ac", "lm"):
+        assert np.array_equal(getattr(bare.word_lattice, f), getattr(full.word_lattice, f))
+    assert bare.word_lattice.labels == full.word_lattice.labels
+    with pytest.raises(ValueError, match="n_best=0"):
+        bare.best
+    with pytest.raises(ValueError, match="n_best must be >= 0"):
+        recognize(_linear("kokowamaedane"), lex, lm, n_best=-1)
+
+
 def test_uniform_syllable_lm_gives_syllables():
     lex = build_lexicon(WORDS)
     rec = recognize(_linear("kokowamaedane"), lex, UniformLM(syllable_lexicon()))
