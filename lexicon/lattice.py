@@ -338,15 +338,17 @@ class Lattice:
         if not is_eps.any():
             return self
         n, out = self.n_nodes, self.out_arcs()
+        is_eps = is_eps.tolist()
+        dst_l, ac_l, lm_l = self.dst.tolist(), self.ac.tolist(), self.lm.tolist()   # the same doubles
         # closure[u] = {v: log sum of eps-path scores u -> v}, by reverse topological order
         closure: list[dict[int, tuple[float, float]]] = [dict() for _ in range(n)]
-        for u in self._topo[::-1]:
-            cl = {int(u): (0.0, 0.0)}
+        for u in reversed(self._topo.tolist()):
+            cl = {u: (0.0, 0.0)}
             for a in out[u]:
                 if not is_eps[a]:
                     continue
-                for v, (sa, sl) in closure[int(self.dst[a])].items():
-                    ta, tl = self.ac[a] + sa, self.lm[a] + sl
+                for v, (sa, sl) in closure[dst_l[a]].items():
+                    ta, tl = ac_l[a] + sa, lm_l[a] + sl
                     if v in cl:
                         # Merge the *totals* (log-adding ac and lm separately overcounts); the
                         # lm of the better path is kept and the rest of the sum goes into ac.
@@ -354,15 +356,15 @@ class Lattice:
                         tl = cl[v][1] if cl[v][0] + cl[v][1] >= ta + tl else tl
                         ta = total - tl
                     cl[v] = (float(ta), float(tl))
-            closure[int(u)] = cl
+            closure[u] = cl
         src, dst, labels, ac, lm = [], [], [], [], []
         for u in range(n):
             for v, (sa, sl) in closure[u].items():
                 for a in out[v]:
                     if is_eps[a]:
                         continue
-                    src.append(u); dst.append(int(self.dst[a])); labels.append(self.labels[a])
-                    ac.append(sa + self.ac[a]); lm.append(sl + self.lm[a])
+                    src.append(u); dst.append(dst_l[a]); labels.append(self.labels[a])
+                    ac.append(sa + ac_l[a]); lm.append(sl + lm_l[a])
         if not src:
             raise LatticeError(f"{self.name}: every path reads the empty sequence; "
                                "nothing is left once epsilons are removed")
@@ -372,8 +374,9 @@ class Lattice:
         if finals:
             new_end = n
             src_f, dst_f = [], []
+            final_set = set(finals)
             for i in range(len(src)):
-                if dst[i] in finals:
+                if dst[i] in final_set:
                     sa, sl = closure[dst[i]][end]
                     src_f.append(src[i]); dst_f.append(new_end)
                     labels.append(labels[i]); ac.append(ac[i] + sa); lm.append(lm[i] + sl)

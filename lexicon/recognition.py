@@ -270,16 +270,17 @@ def _chains(lat: Lattice, pieces_of, share: str) -> Lattice:
     """
     src, dst, labels, ac, lmv = [], [], [], [], []
     n = lat.n_nodes
+    src_l, dst_l, ac_l, lm_l = lat.src.tolist(), lat.dst.tolist(), lat.ac.tolist(), lat.lm.tolist()
     for a in range(lat.n_arcs):
         pieces = pieces_of(a) or (EPS,)
         k = len(pieces)
-        nodes = [int(lat.src[a])] + list(range(n, n + k - 1)) + [int(lat.dst[a])]
+        nodes = [src_l[a]] + list(range(n, n + k - 1)) + [dst_l[a]]
         n += k - 1
         for i, lab in enumerate(pieces):
             if share == "equal":
-                sa, sl = lat.ac[a] / k, lat.lm[a] / k
+                sa, sl = ac_l[a] / k, lm_l[a] / k
             else:
-                sa, sl = (lat.ac[a], lat.lm[a]) if i == 0 else (0.0, 0.0)
+                sa, sl = (ac_l[a], lm_l[a]) if i == 0 else (0.0, 0.0)
             src.append(nodes[i]); dst.append(nodes[i + 1]); labels.append(lab)
             ac.append(sa); lmv.append(sl)
     return Lattice(n_nodes=n, src=src, dst=dst, labels=labels, ac=ac, lm=lmv, start=lat.start,
