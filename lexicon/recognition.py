@@ -153,7 +153,8 @@ class Lexicon:
 @dataclass(frozen=True)
 class Recognition:
     """A word lattice (ends with a ``</s>`` arc) and its N-best word sequences (``</s>`` dropped),
-    ranked by ``acoustic_scale * ac + lm_scale * lm`` (penalty included in ``ac``)."""
+    ranked by ``acoustic_scale * ac + lm_scale * lm`` (penalty included in ``ac``); ``nbest`` is
+    empty when :func:`recognize` ran with ``n_best=0``."""
 
     word_lattice: Lattice
     nbest: list[tuple[tuple[str, ...], float]]
