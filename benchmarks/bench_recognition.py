@@ -16,7 +16,8 @@ into a temporary folder; each tree runs in its own Python process (``PYTHONPATH`
 Both work on the same data: Experiment I's scenes at J = 3 (``simulate_experiment1(3, seed=5)``),
 the simulated recognizer's lattices of data seed 5, recognised once with the initial LM (the
 syllables at uniform probability, iteration 1) and once with a class 3-gram of the true
-transcripts, location words in one class (what a later iteration's LM looks like).
+transcripts, location words in one class (what a later iteration's LM looks like). The pruning,
+syllable-lattice and segment rows add up both passes.
 
 Each process also prints a digest of what it computed (the syllable lattices' arcs and scores,
 the segment arrays, the final 1-best words), and the script says whether the digests agree:
@@ -78,12 +79,12 @@ def _worker() -> dict:
         seconds[step] = seconds.get(step, 0.0) + time.perf_counter() - start
         return out
 
-    inf = cfg.iterative.lattice_beam
+    beam = cfg.iterative.lattice_beam          # pruned below as its own step, so unpruned here
     cfg_nobeam = cfg.model_copy(update={"iterative": cfg.iterative.model_copy(update={"lattice_beam": float("inf")})})
     for step, (model, lex_words) in zip(STEPS[:2], [(None, ()), (lm, words)]):
         lexicon, recs = timed(step, lambda: recognize_lattices(phon, cfg_nobeam, model, lex_words))
         r = cfg.recognition
-        recs = timed(STEPS[2], lambda: [x.word_lattice.prune(beam=inf, acoustic_scale=r.acoustic_scale,
+        recs = timed(STEPS[2], lambda: [x.word_lattice.prune(beam=beam, acoustic_scale=r.acoustic_scale,
                                                                lm_scale=r.lm_scale) for x in recs])
         syl = timed(STEPS[3], lambda: [word_to_syllable_lattice(x, lexicon) for x in recs])
         for lat in syl:
