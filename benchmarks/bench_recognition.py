@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import io
 import json
 import os
 import subprocess
@@ -37,6 +38,7 @@ import sys
 import tarfile
 import tempfile
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -48,7 +50,6 @@ REPO = Path(__file__).resolve().parent.parent
 BASELINE = "d779add"    # experiment2_block_beam_sweeps' config: the last commit before the speed-ups
 STEPS = ("recognition, uniform LM", "recognition, class 3-gram", "beam pruning", "to syllable lattices",
          "segment arrays (max_paths 24)", "segment arrays (max_paths 96)", "final recognition (1-best)")
-SUBPACKAGES = ("models", "inference", "lexicon", "scenes", "evaluation")
 
 
 def _digest(h, *arrays) -> None:
@@ -101,20 +102,18 @@ def _worker() -> dict:
 
 
 def _tree(ref: str, into: Path) -> Path:
-    """``git archive`` of ``ref`` laid out as an importable ``rescam`` package under ``into``."""
+    """``git archive`` of ``ref`` laid out as an importable ``rescam`` package under ``into``: each
+    top-level folder linked where that tree's own ``pyproject.toml`` maps it (``package-dir``)."""
     src = into / "src"
-    src.mkdir()
     archive = subprocess.run(["git", "-C", str(REPO), "archive", ref], check=True, capture_output=True).stdout
-    tar = into / "tree.tar"
-    tar.write_bytes(archive)
-    with tarfile.open(tar) as t:
+    with tarfile.open(fileobj=io.BytesIO(archive)) as t:
         t.extractall(src, filter="data")
-    pkg = into / "pkg" / "rescam"
-    pkg.parent.mkdir()
-    (src / "rescam").rename(pkg)
-    for sub in SUBPACKAGES:
-        (pkg / sub).symlink_to(src / sub, target_is_directory=True)
-    return pkg.parent
+    package_dir = tomllib.loads((src / "pyproject.toml").read_text())["tool"]["setuptools"]["package-dir"]
+    pkg = into / "pkg"
+    pkg.mkdir()
+    for name, folder in sorted(package_dir.items()):     # "rescam" before "rescam.models", ...
+        (pkg / name.replace(".", "/")).symlink_to(src / folder, target_is_directory=True)
+    return pkg
 
 
 def _run(path: Path | None) -> dict:

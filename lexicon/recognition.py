@@ -217,7 +217,7 @@ def _compose(lat: Lattice, by_src, lm, acoustic_scale, lm_scale, penalty, beam, 
     vit: list[float] = []                                         # best partial score per composed node
     src, dst, labels, ac, lmv = [], [], [], [], []
     pen_ac = penalty / acoustic_scale
-    next_cache: dict = {}
+    steps: dict = {}                                   # (LM state, word) -> (log p, next state)
 
     def node_for(v: int, s) -> int:
         i = states[v].get(s)
@@ -238,10 +238,10 @@ def _compose(lat: Lattice, by_src, lm, acoustic_scale, lm_scale, penalty, beam, 
                 continue
             for v, word, a in by_src[u]:
                 key = (s, word)
-                step = next_cache.get(key)       # (log p(word | s), next state), once per pair
+                step = steps.get(key)            # computed once per pair
                 if step is None:
                     lp = lm.logprob_state(word, s)
-                    step = next_cache[key] = (lp, _UNSPELLABLE if lp == -math.inf else lm.next_state(s, word))
+                    step = steps[key] = (lp, _UNSPELLABLE if lp == -math.inf else lm.next_state(s, word))
                 lp, s2 = step
                 if s2 is _UNSPELLABLE:
                     continue
