@@ -168,6 +168,8 @@ _EQ16 = {"final_channel": True}     # the same 'iterative' section without the c
 _E1_BEST = _beam96(_E1_BLOCK_CONSENSUS)   # experiment1_block_beam's condition, issue 4's best setting
 _E1_BEST_HALF = _with(_E1_BEST, "segmentation", sweeps=50, warm_sweeps=5)
 _E1_BEST_EQ16 = {**_E1_BEST, "iterative": _EQ16}
+# eq. (16) and the paper's alpha^R (no 'priors'), two-unit substitutions for spellings of 3+ units
+_E1_TWO3 = _with({k: v for k, v in _E1_BEST_EQ16.items() if k != "priors"}, "segmentation", channel_two_edit_units=3)
 
 
 @pytest.mark.parametrize("grid_name, name, changed", [
@@ -198,9 +200,9 @@ _E1_BEST_EQ16 = {**_E1_BEST, "iterative": _EQ16}
         "ch002_del05_lm2_crp01_final_spread_eq16_block20_beam96": _E1_BEST_EQ16,
         # the paper's alpha^R as well: only settings the paper does not state differ
         "ch002_del05_lm2_final_spread_eq16_block20_beam96": {k: v for k, v in _E1_BEST_EQ16.items() if k != "priors"}}),
-    ("experiment1", "experiment1_block_beam_eq16_two3", {
-        "ch002_del05_two3_lm2_final_spread_eq16_block20_beam96":
-            _with({k: v for k, v in _E1_BEST_EQ16.items() if k != "priors"}, "segmentation", channel_two_edit_units=3)}),
+    ("experiment1", "experiment1_block_beam_eq16_two3", {"ch002_del05_two3_lm2_final_spread_eq16_block20_beam96": _E1_TWO3}),
+    ("experiment1", "experiment1_block_beam_eq16_two3_heldout", {
+        "ch002_del05_two3_lm2_final_spread_eq16_block20_beam96": _E1_TWO3}),
     ("experiment2", "experiment2_block", {"ch002_del05_two4_lm2_crp01_final_spread_consensus_block20": _E2_BLOCK}),
     ("experiment2", "experiment2_block_beam", {_E2_BLOCK_BEAM_NAME: _E2_BLOCK_BEAM}),
     ("experiment2", "experiment2_block_beam_j20", {_E2_BLOCK_BEAM_NAME: _E2_BLOCK_BEAM}),
