@@ -203,6 +203,7 @@ _E1_TWO3 = _with({k: v for k, v in _E1_BEST_EQ16.items() if k != "priors"}, "seg
     ("experiment1", "experiment1_block_beam_eq16_two3", {"ch002_del05_two3_lm2_final_spread_eq16_block20_beam96": _E1_TWO3}),
     ("experiment1", "experiment1_block_beam_eq16_two3_heldout", {
         "ch002_del05_two3_lm2_final_spread_eq16_block20_beam96": _E1_TWO3}),
+    ("experiment1_madeup", "experiment1_madeup_two3", {"ch002_del05_two3_lm2_final_spread_eq16_block20_beam96": _E1_TWO3}),
     ("experiment2", "experiment2_block", {"ch002_del05_two4_lm2_crp01_final_spread_consensus_block20": _E2_BLOCK}),
     ("experiment2", "experiment2_block_beam", {_E2_BLOCK_BEAM_NAME: _E2_BLOCK_BEAM}),
     ("experiment2", "experiment2_block_beam_j20", {_E2_BLOCK_BEAM_NAME: _E2_BLOCK_BEAM}),
