@@ -216,6 +216,9 @@ _E1_TWO3 = _with({k: v for k, v in _E1_BEST_EQ16.items() if k != "priors"}, "seg
         "ch002_del05_two4_lm2_crp01_final_spread_eq16_block20_beam96": {**_E2_BLOCK_BEAM, "iterative": _EQ16}}),
     ("experiment2", "experiment2_block_beam_sweeps", {
         _E2_BLOCK_BEAM_NAME + "_sweeps50_warm5": _with(_E2_BLOCK_BEAM, "segmentation", sweeps=50, warm_sweeps=5)}),
+    ("experiment2", "experiment2_block_beam_two3", {
+        "ch002_del05_two3_lm2_crp01_final_spread_consensus_block20_beam96":
+            _with(_E2_BLOCK_BEAM, "segmentation", channel_two_edit_units=3)}),
     ("experiment2", "experiment2_block_beam_length", {
         _E2_BLOCK_BEAM_NAME + "_len45": _with(_E2_BLOCK_BEAM, "segmentation", length_mean=4.5)}),
     ("experiment2", "experiment2_block_beam_weighted", {
