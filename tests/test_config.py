@@ -64,6 +64,23 @@ def test_best_words_preset_is_the_measured_setting():
     assert exp2.settings(e2.name)[0].model_dump() == expected
 
 
+def test_eq16_words_preset_is_the_measured_setting():
+    """configs/eq16_words.toml is the condition of experiment1_block_beam_eq16_two3 and of its
+    held-out trials, key for key, and keeps the paper's selection (eq. 16) and alpha^R (1.0); so
+    the numbers docs/algorithm1.md gives for those runs are this preset's."""
+    from rescam.grid import load_experiment
+
+    preset = load_config(CONFIGS / "eq16_words.toml")
+    for name in ("experiment1_block_beam_eq16_two3", "experiment1_block_beam_eq16_two3_heldout"):
+        exp = load_experiment(CONFIGS / f"{name}.toml")
+        (cond,) = exp.conditions
+        assert exp.settings(cond.name)[0] == preset, name
+    paper = load_config()
+    assert preset != paper and preset.iterative.selection == paper.iterative.selection == "eq16"
+    assert preset.priors.partition == paper.priors.partition and preset.priors.partition.alpha == 1.0
+    assert preset.segmentation.channel_two_edit_units == 3
+
+
 def test_errors_name_the_key(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("[priors.kappa]\nfamily = 'gamma'\nrate = -1.0\n")
