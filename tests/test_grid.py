@@ -168,8 +168,9 @@ _EQ16 = {"final_channel": True}     # the same 'iterative' section without the c
 _E1_BEST = _beam96(_E1_BLOCK_CONSENSUS)   # experiment1_block_beam's condition, issue 4's best setting
 _E1_BEST_HALF = _with(_E1_BEST, "segmentation", sweeps=50, warm_sweeps=5)
 _E1_BEST_EQ16 = {**_E1_BEST, "iterative": _EQ16}
-# eq. (16) and the paper's alpha^R (no 'priors'), two-unit substitutions for spellings of 3+ units
-_E1_TWO3 = _with({k: v for k, v in _E1_BEST_EQ16.items() if k != "priors"}, "segmentation", channel_two_edit_units=3)
+# the same with the paper's alpha^R (no 'priors'): only settings the paper does not state differ
+_E1_PAPER_EQ16 = {k: v for k, v in _E1_BEST_EQ16.items() if k != "priors"}
+_E1_TWO3 = _with(_E1_PAPER_EQ16, "segmentation", channel_two_edit_units=3)   # + two-unit substitutions from 3 units
 
 
 @pytest.mark.parametrize("grid_name, name, changed", [
@@ -199,7 +200,7 @@ _E1_TWO3 = _with({k: v for k, v in _E1_BEST_EQ16.items() if k != "priors"}, "seg
     ("experiment1", "experiment1_block_beam_eq16", {
         "ch002_del05_lm2_crp01_final_spread_eq16_block20_beam96": _E1_BEST_EQ16,
         # the paper's alpha^R as well: only settings the paper does not state differ
-        "ch002_del05_lm2_final_spread_eq16_block20_beam96": {k: v for k, v in _E1_BEST_EQ16.items() if k != "priors"}}),
+        "ch002_del05_lm2_final_spread_eq16_block20_beam96": _E1_PAPER_EQ16}),
     ("experiment1", "experiment1_block_beam_eq16_two3", {"ch002_del05_two3_lm2_final_spread_eq16_block20_beam96": _E1_TWO3}),
     ("experiment1", "experiment1_block_beam_eq16_two3_heldout", {
         "ch002_del05_two3_lm2_final_spread_eq16_block20_beam96": _E1_TWO3}),
