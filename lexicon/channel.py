@@ -36,6 +36,13 @@ inside the whole word.  The same rule applies to inner deletions, where s is not
 With ``two_edit_units = k > 0`` a spelling of at least k units may also stand for a commoner w
 that differs from it in two units, both pairs close, at weight eps ** 2: a long word under PER
 0.2 often carries two errors.  A spelling's one-unit words come before its two-unit words.
+With ``insertions`` a spelling may also stand for a commoner w one unit shorter, at weight eps,
+when deleting one of its one-phoneme units gives w ('pasokooN' or 'pasokoNo' for 'pasokoN',
+'usshiro' for 'ushiro'; not 'pasokoto', whose extra unit is two phonemes): the recognizer
+inserts a phoneme as often as it deletes one (``recognizer.insertion_share``), and a syllable lattice turns
+an inserted vowel, or a consonant before another consonant, into a unit of its own.  w must be
+in more lattices than s, as for substitutions (when the inserted unit is s's first or last, w is
+a substring of s and in at least as many lattices anyway).
 The final recognition's variants (below) are one substituted or deleted unit only.
 
 The weights are not normalised over surfaces (like the lattices' acoustic scores, only their
@@ -79,6 +86,7 @@ class ChannelSettings:
     min_units: int = 2          # shortest segment (in units) that may stand for another word
     deletion_share: float = 0.0  # deletions: w in >= this share of the lattices of s (0: no deletions)
     two_edit_units: int = 0     # spellings of at least this many units may differ in two units (0: never)
+    insertions: bool = False    # a spelling may stand for w with one one-phoneme unit fewer
 
     def __post_init__(self) -> None:
         checks = {"channel_eps": (self.eps, 0.0 <= self.eps < 1.0), "channel_variants": (self.variants, self.variants >= 1),
@@ -89,7 +97,8 @@ class ChannelSettings:
         for name, (value, ok) in checks.items():
             if not ok:
                 raise ValueError(f"segmentation.{name}: invalid value {value!r}")
-        for name, value in (("channel_deletion_share", self.deletion_share), ("channel_two_edit_units", self.two_edit_units)):
+        for name, value in (("channel_deletion_share", self.deletion_share), ("channel_two_edit_units", self.two_edit_units),
+                            ("channel_insertions", self.insertions)):
             if value > 0 and self.eps == 0:
                 raise ValueError(f"segmentation.{name}: needs the channel's weight, segmentation.channel_eps > 0")
 
@@ -203,11 +212,23 @@ def _deletion_pairs(segs, us, cands, uc, lc, i: int, single: np.ndarray, counts:
     return S[keep], C[keep]
 
 
+def _insertion_pairs(segs, us, ls, cands, uc, i: int, single: np.ndarray, counts: np.ndarray):
+    """(s, w) pairs where deleting s's unit i, a one-phoneme unit, gives w, and w is said in more
+    lattices than s (the mirror of :func:`_deletion_pairs`)."""
+    ms = (ls > i) & (ls >= 3)
+    ms[ms] = single[us[ms, i]]
+    rs = np.concatenate([np.delete(us[ms], i, axis=1), np.full((int(ms.sum()), 1), -1)], axis=1)
+    si, ci = _equal_rows(rs, uc)
+    S, C = segs[ms][si], cands[ci]
+    keep = counts[C] > counts[S]
+    return S[keep], C[keep]
+
+
 def variant_table(corpus: CorpusSegments, vocab: Vocabulary, close: np.ndarray, settings: ChannelSettings,
                   single: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(off [len(vocab) + 1], flat, edits): the intended words of spelling s are
     flat[off[s]:off[s + 1]], each ``edits`` units away (1, or 2 with ``two_edit_units``).
-    ``single`` (:func:`single_phoneme_units`) is needed when ``settings.deletion_share > 0``."""
+    ``single`` (:func:`single_phoneme_units`) is needed for deletions and insertions."""
     n = len(vocab)
     counts = utterance_counts(corpus, n)
     lens = np.diff(vocab.arrays()[0][:n + 1])
@@ -226,6 +247,10 @@ def variant_table(corpus: CorpusSegments, vocab: Vocabulary, close: np.ndarray, 
                 raise ValueError("variant_table: deletions (channel_deletion_share > 0) need the single-phoneme units")
             pairs += [_deletion_pairs(segs, us, cands, uc, lc, i, single, counts, settings.deletion_share)
                       for i in range(width)]
+        if settings.insertions:
+            if single is None:
+                raise ValueError("variant_table: insertions (channel_insertions) need the single-phoneme units")
+            pairs += [_insertion_pairs(segs, us, ls, cands, uc, i, single, counts) for i in range(width)]
         n_one = len(pairs)
         if settings.two_edit_units:
             pairs += [_two_unit_pairs(segs, us, ls, cands, uc, lc, i, j, close, counts, settings.two_edit_units)

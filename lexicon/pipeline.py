@@ -114,7 +114,8 @@ def channel_from_config(cfg) -> ChannelSettings:
     s = cfg.segmentation
     return ChannelSettings(eps=s.channel_eps, variants=s.channel_variants,
                            min_utterances=s.channel_min_utterances, min_units=s.channel_min_units,
-                           deletion_share=s.channel_deletion_share, two_edit_units=s.channel_two_edit_units)
+                           deletion_share=s.channel_deletion_share, two_edit_units=s.channel_two_edit_units,
+                           insertions=s.channel_insertions)
 
 
 def make_segmenter(cfg, *, units: str, lists: int, seed: int) -> Segmenter:

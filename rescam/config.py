@@ -290,6 +290,9 @@ class SegmentationSettings(_Strict):
     # spellings of at least this many units may also stand for a word two close units away, at
     # weight channel_eps ** 2 (0: never)
     channel_two_edit_units: Annotated[int, Field(ge=0)] = 0
+    # and a word one one-phoneme unit shorter ('pasokooN' for 'pasokoN': an inserted phoneme), at
+    # weight channel_eps, when that word is in more lattices (needs channel_eps > 0)
+    channel_insertions: bool = False
 
 
 class IterativeSettings(_Strict):
@@ -339,7 +342,7 @@ class RescamConfig(_Strict):
                              f"{self.iterative.selection!r}")
         if self.segmentation.channel_two_edit_units == 1:
             raise ValueError("segmentation.channel_two_edit_units: 0 (off) or at least 2 units, got 1")
-        for key in ("channel_deletion_share", "channel_two_edit_units"):
+        for key in ("channel_deletion_share", "channel_two_edit_units", "channel_insertions"):
             if getattr(self.segmentation, key) > 0 and self.segmentation.channel_eps == 0:
                 raise ValueError(f"segmentation.{key} needs the channel's weight, segmentation.channel_eps > 0")
         return self

@@ -177,6 +177,31 @@ def test_deletions_stand_for_a_word_one_single_phoneme_unit_longer():
         variant_table(corpus, vocab, close, ch)
 
 
+def test_insertions_stand_for_a_word_one_single_phoneme_unit_shorter():
+    # 'tsukue' whole in 6 lattices, with an inserted 'u' in 2 ('tsukuue') and an inserted 'i' after
+    # it in 1 ('tsukuei'); 'ushiro' in 4, with an inserted consonant in 1 ('u s shi ro')
+    utts = ([("tsu", "ku", "e")] * 6 + [("tsu", "ku", "u", "e")] * 2 + [("tsu", "ku", "e", "i")]
+            + [("tsu", "ku", "ne")] + [("u", "shi", "ro")] * 4 + [("u", "s", "shi", "ro")]
+            + [("ma", "e")] * 3 + [("ma", "e", "e")] * 4 + [("ki", "ku", "u")] * 3)
+    vocab, corpus, close, ch = _corpus(utts, eps=0.02, insertions=True)
+    var = _table(vocab, corpus, close, ch)
+    assert "tsukue" in var["tsukuue"]            # an inner inserted vowel
+    assert "tsukue" in var["tsukuei"]            # a final one
+    assert "ushiro" in var["usshiro"]            # a consonant that became a unit of its own
+    assert "tsuku" not in var.get("tsukune", [])   # 'ne' is two phonemes: not one inserted phoneme
+    assert "mae" in var["maee"]                  # 'mae' is in every lattice of 'maee' and 3 more
+    assert "kiku" not in var.get("kikuu", [])    # only inside 'kikuu': in as many lattices, not more
+    off, flat, edits = variant_table(corpus, vocab, close, ch, single_phoneme_units(SYLL, LEX.values()))
+    s = _word(vocab, "tsu", "ku", "u", "e")
+    assert len(edits[off[s]:off[s + 1]]) and (edits[off[s]:off[s + 1]] == 1).all()   # one edit: weight eps
+    # without the key no spelling stands for a shorter word
+    plain = _table(*_corpus(utts, eps=0.02))
+    n_units = lambda w: len(syllabify(romaji_to_phonemes(w)))                    # noqa: E731
+    assert all(n_units(w) == n_units(s) for s, ws in plain.items() for w in ws)
+    with pytest.raises(ValueError, match="single-phoneme"):
+        variant_table(corpus, vocab, close, ch)
+
+
 def test_two_edits_for_long_spellings_at_eps_squared():
     # 'pasokoN' whole in 5 lattices; 'pazogoN' (s/z and k/g) in 1; 'hidari' 4 / 'fidadi' 1;
     # 'pazokoN' in 3: one unit from 'pazogoN', rarer than 'pasokoN' two units away
@@ -239,6 +264,31 @@ def test_segmenter_reads_a_deleted_unit_as_the_corpus_word():
     assert split_u(off) >= 12 and split_u(on) == 0
 
 
+def test_segmenter_reads_an_inserted_unit_as_the_corpus_word():
+    # 'hidari' in 12 utterances, 'hidauri' (a vowel inserted, a unit of its own) in 3, after a
+    # carrier. Without insertions no list can spell 'hidari' there (the units join to 'hidauri'
+    # whatever the cut); with them the word model (12 tokens of 'hidari' against a new type)
+    # makes it the likelier reading. Fixed seeds; 4 chains x 30 sweeps, as the deletion test.
+    carrier = [("ko", "ko", "wa"), ("so", "re", "wa"), ("a", "re", "ga")]
+    utts = [carrier[n % 3] + ("hi", "da", "ri") for n in range(12)]
+    utts += [carrier[n % 3] + ("hi", "da", "u", "ri") for n in range(3)]
+
+    def lists(insertions):
+        s = SegmenterSettings(sweeps=30, channel=ChannelSettings(eps=0.05, insertions=insertions))
+        seg = Segmenter(SYLL, s, n_chains=4, seed=3, unit_phonemes=tuple(LEX.values()))
+        seg.set_text(utts)
+        seg.run()
+        return seg.lists().words
+
+    def read(words):           # share of the 'hidauri' utterances whose words spell 'hidari'
+        return np.mean([("hidari" in "".join(lst[n])) for lst in words for n in range(12, 15)])
+
+    assert read(lists(False)) == 0.0
+    # observed 12 of 12 with these seeds (two chains glue the carrier's 'wa' / 'ga' on, in every
+    # utterance alike); 0.75 allows one chain in four to read every spelling as it is
+    assert read(lists(True)) >= 0.75
+
+
 def test_reference_follows_numba_chain_with_the_channel():
     rec = SimulatedRecognizer(per=0.2, density=1.5)
     utts = [("k", "o", "k", "o", "w", "a", "m", "a", "e"), ("k", "o", "k", "o", "w", "a", "m", "o", "e")] * 3
@@ -274,6 +324,12 @@ def test_channel_settings_errors_name_the_field():
         load_config(None, {"segmentation.channel_eps": 0.02, "segmentation.channel_two_edit_units": 1})
     with pytest.raises(ConfigError, match="channel_two_edit_units"):
         load_config(None, {"segmentation.channel_two_edit_units": 4})
+    with pytest.raises(ConfigError, match="channel_insertions"):
+        load_config(None, {"segmentation.channel_insertions": True})
+    with pytest.raises(ValueError, match="segmentation.channel_insertions"):
+        ChannelSettings(eps=0.0, insertions=True)
+    assert settings_from_config(load_config(None, {"segmentation.channel_eps": 0.02,
+                                                   "segmentation.channel_insertions": True})).channel.insertions
     cfg = load_config(None, {"segmentation.channel_eps": 0.02, "segmentation.channel_variants": 2})
     ch = settings_from_config(cfg).channel
     assert ch == ChannelSettings(eps=0.02, variants=2, min_utterances=3, min_units=2)
