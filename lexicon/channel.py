@@ -39,10 +39,10 @@ that differs from it in two units, both pairs close, at weight eps ** 2: a long 
 With ``insertions`` a spelling may also stand for a commoner w one unit shorter, at weight eps,
 when deleting one of its one-phoneme units gives w ('pasokooN' or 'pasokoNo' for 'pasokoN',
 'usshiro' for 'ushiro'; not 'pasokoto', whose extra unit is two phonemes): the recognizer
-inserts a phoneme as often as it deletes one (``recognizer.insertion_share``), and a syllable lattice turns
-an inserted vowel, or a consonant before another consonant, into a unit of its own.  w must be
-in more lattices than s, as for substitutions (when the inserted unit is s's first or last, w is
-a substring of s and in at least as many lattices anyway).
+inserts a phoneme as often as it deletes one (``recognizer.insertion_share``), and a syllable
+lattice turns an inserted vowel, or a consonant before another consonant, into a unit of its
+own.  w must be in more lattices than s, as for substitutions (when the inserted unit is s's
+first or last, w is a substring of s and in at least as many lattices anyway).
 The final recognition's variants (below) are one substituted or deleted unit only.
 
 The weights are not normalised over surfaces (like the lattices' acoustic scores, only their
@@ -215,7 +215,7 @@ def _deletion_pairs(segs, us, cands, uc, lc, i: int, single: np.ndarray, counts:
 def _insertion_pairs(segs, us, ls, cands, uc, i: int, single: np.ndarray, counts: np.ndarray):
     """(s, w) pairs where deleting s's unit i, a one-phoneme unit, gives w, and w is said in more
     lattices than s (the mirror of :func:`_deletion_pairs`)."""
-    ms = (ls > i) & (ls >= 3)
+    ms = (ls > i) & (ls >= 2)           # w's own length is the candidates' (min_units)
     ms[ms] = single[us[ms, i]]
     rs = np.concatenate([np.delete(us[ms], i, axis=1), np.full((int(ms.sum()), 1), -1)], axis=1)
     si, ci = _equal_rows(rs, uc)
