@@ -233,32 +233,42 @@ def test_two_edits_for_long_spellings_at_eps_squared():
         ChannelSettings(eps=0.1, two_edit_units=1)
 
 
+_CARRIERS = [("ko", "ko", "wa"), ("so", "re", "wa"), ("a", "re", "ga")]
+
+
+def _after_carriers(whole, variant):
+    """12 utterances of ``whole`` and 3 of ``variant``, each after one of three carriers."""
+    return [_CARRIERS[n % 3] + whole for n in range(12)] + [_CARRIERS[n % 3] + variant for n in range(3)]
+
+
+def _channel_lists(utts, **channel):
+    """The word lists of 4 chains x 30 sweeps (fixed seed) with the channel at eps 0.05."""
+    s = SegmenterSettings(sweeps=30, channel=ChannelSettings(eps=0.05, **channel))
+    seg = Segmenter(SYLL, s, n_chains=4, seed=3, unit_phonemes=tuple(LEX.values()))
+    seg.set_text(utts)
+    seg.run()
+    return seg.lists().words
+
+
+def _spelled(words, word: str, utts) -> float:
+    """Share of those utterances whose words spell ``word`` (whole or glued)."""
+    return np.mean([(word in "".join(lst[n])) for lst in words for n in utts])
+
+
 def test_segmenter_reads_a_deleted_unit_as_the_corpus_word():
     # 'ushiro' in 12 utterances, 'shiro' (its 'u' deleted) in 3, after a carrier. Without deletions
     # no list can hold 'ushiro' in a 'shiro' utterance; with them the word model (12 tokens of
     # 'ushiro' against a new type) makes that the likelier reading. Fixed seeds; 4 chains x 30 sweeps.
-    carrier = [("ko", "ko", "wa"), ("so", "re", "wa"), ("a", "re", "ga")]
-    utts = [carrier[n % 3] + ("u", "shi", "ro") for n in range(12)]
-    utts += [carrier[n % 3] + ("shi", "ro") for n in range(3)]
-
-    def lists(share):
-        s = SegmenterSettings(sweeps=30, channel=ChannelSettings(eps=0.05, deletion_share=share))
-        seg = Segmenter(SYLL, s, n_chains=4, seed=3, unit_phonemes=tuple(LEX.values()))
-        seg.set_text(utts)
-        seg.run()
-        return seg.lists().words
-
-    def read(words, utts):     # share of those utterances whose words spell 'ushiro' (whole or glued)
-        return np.mean([("ushiro" in "".join(lst[n])) for lst in words for n in utts])
+    utts = _after_carriers(("u", "shi", "ro"), ("shi", "ro"))
 
     def split_u(words):        # utterances with 'u' as a word of its own: 'ushiro' cut as 'u shiro'
         return sum("u" in lst[n] for lst in words for n in range(len(utts)))
 
-    off, on = lists(0.0), lists(0.5)
-    assert read(off, range(12, 15)) == 0.0
+    off, on = _channel_lists(utts, deletion_share=0.0), _channel_lists(utts, deletion_share=0.5)
+    assert _spelled(off, "ushiro", range(12, 15)) == 0.0
     # observed 11 of 12 with these seeds (two chains glue 'wa' to the word, and read 'gashiro' as
     # it is once); 0.75 allows one chain in four to read every spelling as it is
-    assert read(on, range(12, 15)) >= 0.75
+    assert _spelled(on, "ushiro", range(12, 15)) >= 0.75
     # without deletions one chain of these four cuts the 12 whole words as 'u shiro' (the failure
     # of Experiment I's 'shiro' trials); with them none does
     assert split_u(off) >= 12 and split_u(on) == 0
@@ -269,24 +279,11 @@ def test_segmenter_reads_an_inserted_unit_as_the_corpus_word():
     # carrier. Without insertions no list can spell 'hidari' there (the units join to 'hidauri'
     # whatever the cut); with them the word model (12 tokens of 'hidari' against a new type)
     # makes it the likelier reading. Fixed seeds; 4 chains x 30 sweeps, as the deletion test.
-    carrier = [("ko", "ko", "wa"), ("so", "re", "wa"), ("a", "re", "ga")]
-    utts = [carrier[n % 3] + ("hi", "da", "ri") for n in range(12)]
-    utts += [carrier[n % 3] + ("hi", "da", "u", "ri") for n in range(3)]
-
-    def lists(insertions):
-        s = SegmenterSettings(sweeps=30, channel=ChannelSettings(eps=0.05, insertions=insertions))
-        seg = Segmenter(SYLL, s, n_chains=4, seed=3, unit_phonemes=tuple(LEX.values()))
-        seg.set_text(utts)
-        seg.run()
-        return seg.lists().words
-
-    def read(words):           # share of the 'hidauri' utterances whose words spell 'hidari'
-        return np.mean([("hidari" in "".join(lst[n])) for lst in words for n in range(12, 15)])
-
-    assert read(lists(False)) == 0.0
+    utts = _after_carriers(("hi", "da", "ri"), ("hi", "da", "u", "ri"))
+    assert _spelled(_channel_lists(utts, insertions=False), "hidari", range(12, 15)) == 0.0
     # observed 12 of 12 with these seeds (two chains glue the carrier's 'wa' / 'ga' on, in every
     # utterance alike); 0.75 allows one chain in four to read every spelling as it is
-    assert read(lists(True)) >= 0.75
+    assert _spelled(_channel_lists(utts, insertions=True), "hidari", range(12, 15)) >= 0.75
 
 
 def test_reference_follows_numba_chain_with_the_channel():
