@@ -9,7 +9,7 @@ w spells it:
 
 - ``whole``: w is one token of the scene's sequence;
 - otherwise the token that starts like w (its first two syllables) and the token after it, as a
-  pair ('paso | kono'): the cut, and what the rest of w went with.
+  pair ('paso | koN'): the cut, and what the rest of w became.
 
 Scenes where no token starts like w (the recognizer changed its start) are counted apart.
 
