@@ -223,6 +223,9 @@ _E1_TWO3 = _with(_E1_PAPER_EQ16, "segmentation", channel_two_edit_units=3)   # +
     ("experiment2", "experiment2_block_beam_insertions", {
         "ch002_del05_two4_ins_lm2_crp01_final_spread_consensus_block20_beam96":
             _with(_E2_BLOCK_BEAM, "segmentation", channel_insertions=True)}),
+    ("experiment2", "experiment2_block_beam_eps01", {
+        "ch010_del05_two4_lm2_crp01_final_spread_consensus_block20_beam96":
+            _with(_E2_BLOCK_BEAM, "segmentation", channel_eps=0.1)}),
     ("experiment2", "experiment2_block_beam_length", {
         _E2_BLOCK_BEAM_NAME + "_len45": _with(_E2_BLOCK_BEAM, "segmentation", length_mean=4.5)}),
     ("experiment2", "experiment2_block_beam_weighted", {
