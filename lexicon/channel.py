@@ -199,13 +199,19 @@ def _two_unit_pairs(segs, us, ls, cands, uc, lc, i: int, j: int, close: np.ndarr
     return S[keep], C[keep]
 
 
+def _without_single_unit(rows: np.ndarray, lens: np.ndarray, i: int, single: np.ndarray):
+    """(mask, shorter rows): the rows of at least 2 units whose unit i is a one-phoneme unit, with
+    that unit deleted and the row padded back to its width (the key of a deletion or insertion)."""
+    m = (lens > i) & (lens >= 2)
+    m[m] = single[rows[m, i]]
+    return m, np.concatenate([np.delete(rows[m], i, axis=1), np.full((int(m.sum()), 1), -1)], axis=1)
+
+
 def _deletion_pairs(segs, us, cands, uc, lc, i: int, single: np.ndarray, counts: np.ndarray,
                     share: float):
     """(s, w) pairs where deleting w's unit i, a one-phoneme unit, gives s, and w is said in at
     least ``share`` times the lattices that say s."""
-    mc = (lc > i) & (lc >= 2)
-    mc[mc] = single[uc[mc, i]]
-    rc = np.concatenate([np.delete(uc[mc], i, axis=1), np.full((int(mc.sum()), 1), -1)], axis=1)
+    mc, rc = _without_single_unit(uc, lc, i, single)
     si, ci = _equal_rows(us, rc)
     S, C = segs[si], cands[mc][ci]
     keep = counts[C] >= share * counts[S]
@@ -215,9 +221,7 @@ def _deletion_pairs(segs, us, cands, uc, lc, i: int, single: np.ndarray, counts:
 def _insertion_pairs(segs, us, ls, cands, uc, i: int, single: np.ndarray, counts: np.ndarray):
     """(s, w) pairs where deleting s's unit i, a one-phoneme unit, gives w, and w is said in more
     lattices than s (the mirror of :func:`_deletion_pairs`)."""
-    ms = (ls > i) & (ls >= 2)           # w's own length is the candidates' (min_units)
-    ms[ms] = single[us[ms, i]]
-    rs = np.concatenate([np.delete(us[ms], i, axis=1), np.full((int(ms.sum()), 1), -1)], axis=1)
+    ms, rs = _without_single_unit(us, ls, i, single)     # w's own length is the candidates' (min_units)
     si, ci = _equal_rows(rs, uc)
     S, C = segs[ms][si], cands[ci]
     keep = counts[C] > counts[S]
@@ -242,14 +246,13 @@ def variant_table(corpus: CorpusSegments, vocab: Vocabulary, close: np.ndarray, 
         uc, lc = _padded_units(vocab, cands, width)
         # two words that differ in exactly one unit agree everywhere else, at that one position
         pairs = [_one_unit_pairs(segs, us, ls, cands, uc, lc, i, close, counts) for i in range(width)]
+        if (settings.deletion_share > 0 or settings.insertions) and single is None:
+            raise ValueError("variant_table: deletions and insertions (channel_deletion_share > 0, "
+                             "channel_insertions) need the single-phoneme units")
         if settings.deletion_share > 0:
-            if single is None:
-                raise ValueError("variant_table: deletions (channel_deletion_share > 0) need the single-phoneme units")
             pairs += [_deletion_pairs(segs, us, cands, uc, lc, i, single, counts, settings.deletion_share)
                       for i in range(width)]
         if settings.insertions:
-            if single is None:
-                raise ValueError("variant_table: insertions (channel_insertions) need the single-phoneme units")
             pairs += [_insertion_pairs(segs, us, ls, cands, uc, i, single, counts) for i in range(width)]
         n_one = len(pairs)
         if settings.two_edit_units:
