@@ -164,6 +164,7 @@ _E2_CONSENSUS = _with(_E1_CONSENSUS, "segmentation", channel_two_edit_units=4)
 _E2_BLOCK = _with(_E2_CONSENSUS, "segmentation", block_moves=20)
 _E2_BLOCK_BEAM_NAME = "ch002_del05_two4_lm2_crp01_final_spread_consensus_block20_beam96"
 _E2_BLOCK_BEAM = _beam96(_E2_BLOCK)
+_E2_LEN375 = _with(_E2_BLOCK_BEAM, "segmentation", length_mean=3.75)   # experiment2_block_beam_length375's
 _EQ16 = {"final_channel": True}     # the same 'iterative' section without the consensus
 _E1_BEST = _beam96(_E1_BLOCK_CONSENSUS)   # experiment1_block_beam's condition, issue 4's best setting
 _E1_BEST_HALF = _with(_E1_BEST, "segmentation", sweeps=50, warm_sweeps=5)
@@ -229,7 +230,11 @@ _E1_TWO3 = _with(_E1_PAPER_EQ16, "segmentation", channel_two_edit_units=3)   # +
     ("experiment2", "experiment2_block_beam_length", {
         _E2_BLOCK_BEAM_NAME + "_len45": _with(_E2_BLOCK_BEAM, "segmentation", length_mean=4.5)}),
     ("experiment2", "experiment2_block_beam_length375", {
-        _E2_BLOCK_BEAM_NAME + "_len375": _with(_E2_BLOCK_BEAM, "segmentation", length_mean=3.75)}),
+        _E2_BLOCK_BEAM_NAME + "_len375": _E2_LEN375}),
+    ("experiment2", "experiment2_block_beam_length375_heldout", {
+        _E2_BLOCK_BEAM_NAME + "_len375": _E2_LEN375}),
+    ("experiment2_madeup", "experiment2_madeup_block_beam_length375", {
+        _E2_BLOCK_BEAM_NAME + "_len375": _E2_LEN375}),
     ("experiment2", "experiment2_block_beam_weighted", {
         "ch002_del05_two4_lm2_crp01_final_spread_consensus_w1_block20_beam96":
             _with(_E2_BLOCK_BEAM, "iterative", consensus_weight=1.0)}),
