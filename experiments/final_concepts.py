@@ -24,9 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rescam.grid import load_experiment
+from rescam.grid import cell_inputs
 from rescam.inference.iterative import run_algorithm1
-from rescam.trial import trial_scenes
 
 
 def concept_rows(result, scenes) -> list[dict]:
@@ -77,10 +76,7 @@ def main(argv=None) -> None:
     ap.add_argument("--trial", type=int, default=0)
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
-    exp = load_experiment(args.config)
-    cfg, language = exp.settings(args.condition)
-    _, scenes, dseed, seed = trial_scenes(args.method, args.candidates, args.trial, exp.experiment.base_seed,
-                                          language, exp.experiment.per_concept)
+    cfg, _, scenes, dseed, seed = cell_inputs(args.config, args.condition, args.method, args.candidates, args.trial)
     if args.method == "truewords":
         ap.error("--method truewords has no recognised words to show; use an Algorithm 1 method")
     result = run_algorithm1(scenes, cfg, args.method, seed=seed, data_seed=dseed)

@@ -29,11 +29,21 @@ many chains ``whole`` scores above ``cut``, and the mean difference (nats).
 
     .venv/bin/python experiments/fragment_posterior.py --experiment 2 --seeds 900 --lists 4
     .venv/bin/python experiments/fragment_posterior.py --experiment 2 --seeds 900 --set channel_eps=0.02
+
+``--cell CONFIG --condition C --trial T`` reruns one cell of an experiment grid instead (the
+grid's seeds, so its row) and scores the segmenter's K chains as they stand after the *last*
+iteration's sweeps, the state the last lists came from (``run_algorithm1(on_segmented=...)``).
+It also prints, per chain, the score of its whole state and how many tokens of each true word it
+holds whole, with the list the selection took marked::
+
+    .venv/bin/python experiments/fragment_posterior.py --cell configs/experiment2_block_beam.toml \\
+        --condition ch002_del05_two4_lm2_crp01_final_spread_consensus_block20_beam96 --trial 6
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import time
 from collections import defaultdict
@@ -42,6 +52,8 @@ import numpy as np
 from scipy.special import logsumexp
 
 from rescam.config import load_config, setting
+from rescam.grid import cell_inputs
+from rescam.inference.iterative import run_algorithm1
 from rescam.lexicon.block_moves import MERGED_SITE, find_sites
 from rescam.lexicon.block_moves import _scratch as block_scratch
 from rescam.lexicon.ffbs import add_path, remove_path
@@ -121,6 +133,44 @@ def score(seg, ch, state, rng, repeats):
     return corpus_log_prob(ch.state, ch.path_words, ch.path_len, words, lens, rng, repeats) + ac
 
 
+def score_segmenter(seg, targets, rng, repeats: int, label: int) -> list[dict]:
+    """One row per (chain, true word, cut point) with sites: the three states' scores (module
+    docstring). ``label`` goes into each row's ``seed`` (the data seed, or the grid trial)."""
+    c = seg.corpus
+    spelled = defaultdict(list)        # one spelling, several unit sequences ('hi da ri', 'h i da ri')
+    for w in range(2, len(seg.vocab)):
+        spelled[seg.vocab.spell(w)].append(w)
+    rows = []
+    for k, ch in enumerate(seg.chains):
+        for word in targets:
+            for w, j in ((w, j) for w in spelled.get(word, ()) for j in range(1, len(seg.vocab.words[w]))):
+                found = states_at_sites(ch.state, c, ch, w, j)
+                if found is None:
+                    continue
+                n_sites, whole_now, states = found
+                lp = [score(seg, ch, s, rng, repeats) for s in states + [states[0]]]
+                units = [seg.vocab.units[u] for u in seg.vocab.words[w]]
+                cut_word = f"{''.join(units[:j])} {''.join(units[j:])}"
+                rows.append(dict(seed=label, chain=k, word=word, cut=cut_word, sites=n_sites,
+                                 whole_now=whole_now, whole_minus_x=lp[1] - lp[0], cut_minus_x=lp[2] - lp[0],
+                                 whole_minus_cut=lp[1] - lp[2], x_again_minus_x=lp[3] - lp[0]))
+    return rows
+
+
+def chain_totals(seg, targets, rng, repeats: int) -> list[dict]:
+    """Per chain: the score of its whole state (log p(words) + acoustic, at its own
+    hyperparameters) and how many tokens of each true word it holds whole."""
+    out = []
+    for k, ch in enumerate(seg.chains):
+        segs = ch.path_seg.copy()
+        segs[np.arange(segs.shape[1])[None, :] >= ch.path_len[:, None]] = 0      # padding -> a real segment
+        total = score(seg, ch, (segs, seg.corpus.seg_word[segs], ch.path_len.copy()), rng, repeats)
+        spelled = [seg.vocab.spell(int(ch.path_words[n, i])) for n in range(len(ch.path_len))
+                   for i in range(ch.path_len[n])]
+        out.append(dict(chain=k, score=total, whole_tokens={w: spelled.count(w) for w in targets}))
+    return out
+
+
 def run(experiment: int, seeds, overrides: dict, lists: int, repeats: int, words=None):
     simulate = simulate_experiment2 if experiment == 2 else simulate_experiment1
     targets = words or (LOCATION + (TABLE11_OBJECT_WORDS if experiment == 2 else ()))
@@ -129,26 +179,30 @@ def run(experiment: int, seeds, overrides: dict, lists: int, repeats: int, words
     for seed in seeds:
         scenes = simulate(3, seed)
         _, seg = segment_scenes(scenes, cfg, seed=seed, lists=lists)
-        c = seg.corpus
-        spelled = defaultdict(list)        # one spelling, several unit sequences ('hi da ri', 'h i da ri')
-        for w in range(2, len(seg.vocab)):
-            spelled[seg.vocab.spell(w)].append(w)
         rng = np.random.default_rng(seed)
         seed_numba(seed)
-        for k, ch in enumerate(seg.chains):
-            for word in targets:
-                for w, j in ((w, j) for w in spelled.get(word, ()) for j in range(1, len(seg.vocab.words[w]))):
-                    found = states_at_sites(ch.state, c, ch, w, j)
-                    if found is None:
-                        continue
-                    n_sites, whole_now, states = found
-                    lp = [score(seg, ch, s, rng, repeats) for s in states + [states[0]]]
-                    units = [seg.vocab.units[u] for u in seg.vocab.words[w]]
-                    cut_word = f"{''.join(units[:j])} {''.join(units[j:])}"
-                    rows.append(dict(seed=seed, chain=k, word=word, cut=cut_word, sites=n_sites,
-                                     whole_now=whole_now, whole_minus_x=lp[1] - lp[0], cut_minus_x=lp[2] - lp[0],
-                                     whole_minus_cut=lp[1] - lp[2], x_again_minus_x=lp[3] - lp[0]))
+        rows += score_segmenter(seg, targets, rng, repeats, seed)
     return rows
+
+
+def run_cell(config: str, condition: str, trial: int, method: str = "rescam+o", n_candidates: int = 3,
+             words=None, repeats: int = 20):
+    """Rerun one grid cell (same seeds as the grid's row) and score the segmenter's chains as they
+    stand after the last iteration's sweeps, the state the last K lists came from.  Returns
+    (rows, per-chain totals, the Algorithm 1 result)."""
+    cfg, spec, scenes, dseed, seed = cell_inputs(config, condition, method, n_candidates, trial)
+    G, kept = cfg.iterative.iterations, {}
+
+    def on_segmented(g, seg):
+        if g == G:      # a copy: scoring re-seats customers, and the run goes on
+            kept["seg"] = copy.deepcopy(seg)
+
+    result = run_algorithm1(scenes, cfg, method, seed=seed, data_seed=dseed, on_segmented=on_segmented)
+    targets = words or [c.word for c in spec.concepts] + list(spec.object_words or ())
+    rng = np.random.default_rng(trial)
+    seed_numba(trial)
+    rows = score_segmenter(kept["seg"], targets, rng, repeats, trial)
+    return rows, chain_totals(kept["seg"], targets, rng, repeats), result
 
 
 def summary(rows) -> str:
@@ -166,6 +220,16 @@ def summary(rows) -> str:
     return "\n".join(out)
 
 
+def chain_table(totals, selected: int) -> str:
+    """Markdown: per chain, its state's score and the true words' whole tokens (the selected list marked)."""
+    words = list(totals[0]["whole_tokens"]) if totals else []
+    out = ["| chain | log p(words) + acoustic | " + " | ".join(words) + " |", "|---|---|" + "---|" * len(words)]
+    for t in totals:
+        mark = " (selected)" if t["chain"] == selected else ""
+        out.append(f"| {t['chain']}{mark} | {t['score']:.1f} | " + " | ".join(str(t["whole_tokens"][w]) for w in words) + " |")
+    return "\n".join(out)
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--experiment", type=int, choices=(1, 2), default=2)
@@ -175,10 +239,24 @@ def main(argv=None) -> None:
     ap.add_argument("--words", nargs="*", default=None, help="true words to test (default: all)")
     ap.add_argument("--set", action="append", type=setting, default=[], metavar="KEY=VALUE")
     ap.add_argument("--out", default=None, help="write the rows as JSON lines here")
+    ap.add_argument("--cell", default=None, metavar="CONFIG",
+                    help="rerun a cell of this experiment config and score its last iteration instead")
+    ap.add_argument("--condition", default="", help="with --cell: the condition")
+    ap.add_argument("--trial", type=int, default=0, help="with --cell: the trial")
+    ap.add_argument("--method", default="rescam+o", help="with --cell: the method")
+    ap.add_argument("--candidates", type=int, default=3, help="with --cell: J")
     args = ap.parse_args(argv)
     overrides = dict(args.set)
     start = time.perf_counter()
-    rows = run(args.experiment, args.seeds, overrides, args.lists, args.repeats, args.words)
+    if args.cell:
+        if overrides:
+            ap.error("--set: not with --cell (the config's condition sets the segmenter)")
+        rows, totals, result = run_cell(args.cell, args.condition, args.trial, args.method, args.candidates,
+                                        args.words, args.repeats)
+        print(chain_table(totals, result.iterations[-1].selected))
+        print()
+    else:
+        rows = run(args.experiment, args.seeds, overrides, args.lists, args.repeats, args.words)
     print(summary(rows))
     print(f"\n{len(rows)} (seed, chain, word, cut) with sites; {time.perf_counter() - start:.0f} s")
     if args.out:

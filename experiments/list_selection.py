@@ -31,7 +31,9 @@ Run from the repository root (one trial: about 1-3 minutes on 2 cores)::
 It prints a Markdown page and writes it to ``--out`` (default under
 ``experiments/results/list_selection/``), with the numbers behind it in a ``.json`` beside it.
 ``--summarise DIR`` reads every ``.json`` in DIR and writes ``DIR/summary.md``: per run, how
-often each score picks a list with every true word exact.
+often each score picks a list with every true word exact; for ReSCAM+O runs also issue 5's bar
+(every location word exact, mean object PAR >= 0.85) at the last iteration: met by the final
+estimate, by the selected list, and by how many of the K lists (``object_summary``).
 """
 
 from __future__ import annotations
@@ -43,11 +45,11 @@ from pathlib import Path
 
 import numpy as np
 
-from rescam.grid import load_experiment
+from rescam.grid import cell_inputs
 from rescam.inference.estimate import point_estimate
 from rescam.inference.fit import draws
 from rescam.inference.iterative import list_scores, run_algorithm1
-from rescam.trial import trial_scenes
+from rescam.lexicon.phonemes import phoneme_accuracy
 
 OUT_DIR = Path("experiments/results/list_selection")
 
@@ -80,12 +82,18 @@ def exact_count(words, true_words) -> int:
     return sum(w in words for w in true_words)
 
 
+def object_par(words, true_objects) -> float:
+    """Mean phoneme accuracy of one list's eq. (25) words against the true object words, category
+    by category (Table 12's object PAR, as ``metrics.json`` computes it for the final estimate)."""
+    return float(np.mean([phoneme_accuracy(w, t) for w, t in zip(words, true_objects)]))
+
+
+BAR_PAR = 0.85     # issue 5's bar: every location word exact and mean object PAR >= 0.85
+
+
 def run_cell(config: str, condition: str, method: str, n_candidates: int, trial: int):
     """Rerun one grid cell; returns (iteration records, final location words, true words)."""
-    exp = load_experiment(config)
-    cfg, language = exp.settings(condition)
-    spec, scenes, dseed, seed = trial_scenes(method, n_candidates, trial, exp.experiment.base_seed, language,
-                                             exp.experiment.per_concept)
+    cfg, spec, scenes, dseed, seed = cell_inputs(config, condition, method, n_candidates, trial)
     true_words = [c.word for c in spec.concepts]
     true_objects = list(spec.object_words or ())
     records = []
@@ -99,10 +107,11 @@ def run_cell(config: str, condition: str, method: str, n_candidates: int, trial:
             objects = [list(e.object_words) for e in est]
             rec["object_words"] = objects
             rec["object_exact"] = [sum(a == b for a, b in zip(o, true_objects)) for o in objects]
+            rec["object_par"] = [object_par(o, true_objects) for o in objects]
         records.append(rec)
 
     result = run_algorithm1(scenes, cfg, method, seed=seed, data_seed=dseed, on_lists=on_lists)
-    return records, list(result.final.metrics["location_words"]), true_words
+    return records, list(result.final.metrics["location_words"]), true_words, result.final.metrics.get("object_par")
 
 
 def _iteration_md(rec, n_true: int) -> list[str]:
@@ -174,6 +183,31 @@ def summarise(directory: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
+def object_summary(directory: Path) -> str:
+    """Per ReSCAM+O run: issue 5's bar (every location word exact, mean object PAR >= 0.85) for the
+    final estimate (Fig. 4C), for the list selected at the last iteration G, and how many of the K
+    lists at G meet it, have every location word exact, or have object PAR >= 0.85 (each list's
+    own point estimate). A bar met by some list at G but not by the selected one is a selection
+    miss; met by none, no selection rule at G could meet it."""
+    lines = ["| run | final: the bar | selected at G: the bar | lists at G: the bar | lists at G: locations exact | "
+             "lists at G: object PAR >= 0.85 | object PAR at G: selected / best list |", "|---|---|---|---|---|---|---|"]
+    for path in sorted(directory.glob("*.json")):
+        run = json.loads(path.read_text())
+        last = run["iterations"][-1]
+        if "object_par" not in last:
+            continue
+        n_true, K = len(run["true_words"]), len(last["exact"])
+        loc = np.asarray(last["exact"]) == n_true
+        obj = np.asarray(last["object_par"]) >= BAR_PAR
+        k = last["selected"]
+        final = (exact_count(run["final_words"], run["true_words"]) == n_true
+                 and run.get("final_object_par") is not None and run["final_object_par"] >= BAR_PAR)
+        lines.append(f"| {path.stem} | {'yes' if final else 'no'} | {'yes' if loc[k] and obj[k] else 'no'} | "
+                     f"{int(np.sum(loc & obj))}/{K} | {int(np.sum(loc))}/{K} | {int(np.sum(obj))}/{K} | "
+                     f"{last['object_par'][k]:.3f} / {max(last['object_par']):.3f} |")
+    return "\n".join(lines) + "\n" if len(lines) > 2 else ""
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("config", nargs="?")
@@ -187,13 +221,16 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     if args.summarise is not None:
         table = summarise(args.summarise)
+        objects = object_summary(args.summarise)
+        if objects:
+            table += "\n## ReSCAM+O: issue 5's bar at the last iteration\n\n" + objects
         (args.summarise / "summary.md").write_text("# List selection: summary\n\n" + table)
         print(table)
         return
     if args.config is None:
         ap.error("config: required unless --summarise is given")
-    records, final_words, true_words = run_cell(args.config, args.condition, args.method, args.candidates,
-                                                args.trial)
+    records, final_words, true_words, final_object_par = run_cell(args.config, args.condition, args.method,
+                                                                  args.candidates, args.trial)
     page = write_page(args, records, final_words, true_words)
     out = args.out or OUT_DIR / (f"{Path(args.config).stem}_{args.condition or 'main'}_{args.method}_"
                                  f"j{args.candidates}_t{args.trial}.md")
@@ -202,7 +239,8 @@ def main(argv=None) -> None:
     out.with_suffix(".json").write_text(json.dumps({"config": args.config, "condition": args.condition,
                                                     "method": args.method, "candidates": args.candidates,
                                                     "trial": args.trial, "true_words": true_words,
-                                                    "final_words": final_words, "iterations": records}))
+                                                    "final_words": final_words,
+                                                    "final_object_par": final_object_par, "iterations": records}))
     print(page)
 
 

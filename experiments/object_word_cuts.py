@@ -28,10 +28,9 @@ import argparse
 from collections import Counter
 from pathlib import Path
 
-from rescam.grid import load_experiment
+from rescam.grid import cell_inputs
 from rescam.inference.iterative import run_algorithm1
 from rescam.lexicon.phonemes import romaji_to_phonemes, syllabify
-from rescam.trial import trial_scenes
 
 
 def start_of(word: str, n: int = 2) -> str:
@@ -62,10 +61,7 @@ def spellings(sentences, said, word: str) -> tuple[int, int, Counter]:
 def run_cell(config: str, condition: str, trial: int, n_candidates: int = 3):
     """Rerun one ReSCAM+O cell; returns (scenes, selected list of the last iteration, final words,
     learned object words of eq. 25)."""
-    exp = load_experiment(config)
-    cfg, language = exp.settings(condition)
-    spec, scenes, dseed, seed = trial_scenes("rescam+o", n_candidates, trial, exp.experiment.base_seed, language,
-                                             exp.experiment.per_concept)
+    cfg, spec, scenes, dseed, seed = cell_inputs(config, condition, "rescam+o", n_candidates, trial)
     if spec.object_words is None:
         raise ValueError(f"{config}: its language has no object words (Experiment II only)")
     result = run_algorithm1(scenes, cfg, "rescam+o", seed=seed, data_seed=dseed)

@@ -338,7 +338,8 @@ def _iteration_record(g, result, scores, k, vocab, lists, loc_words, obj_words, 
 
 def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method = "rescam", *,
                    seed: int | None = None, data_seed: int | None = None, base_dir=None,
-                   progress: bool = False, on_iteration=None, on_lists=None) -> Algorithm1Result:
+                   progress: bool = False, on_iteration=None, on_lists=None,
+                   on_segmented=None) -> Algorithm1Result:
     """Algorithm 1 on a scene set with the given method of Table 9 (see the module docstring).
 
     ``seed`` (default ``inference.seed``) seeds the segmenter and the kernel, ``data_seed``
@@ -346,7 +347,9 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
     ``on_iteration(Iteration)`` is called after each pass; ``on_lists(g, fit, ids, vocabs,
     scores, k)`` after step (iii) with the fit of all K lists, their padded word ids and
     vocabularies, their I^R and the selected index (what ``experiments/list_selection.py``
-    inspects). Neither changes the result.
+    inspects); ``on_segmented(g, segmenter)`` after step (i)'s sweeps, with the segmenter whose K
+    chains hold the K lists of iteration g (what ``experiments/fragment_posterior.py --cell`` scores;
+    it must leave the segmenter as it found it). None of them changes the result.
     """
     from rescam.learn import learn, learn_arrays, true_concepts
 
@@ -374,6 +377,8 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
             seg.set_corpus(syllables)
             seg.run()
             lists = seg.lists()
+        if on_segmented is not None:     # outside the timer: a diagnostic's time is not the trial's
+            on_segmented(g, seg)
         with timer("concept_learning"):  # (ii)
             ids, mask, vocabs = padded_arrays(lists.words, cfg)
             result = learn_concepts(arrays, cfg, ids, mask, vocabs, seed=seed + g, model=method.model)

@@ -44,7 +44,7 @@ from tqdm import tqdm
 from rescam.config import ConfigError, RescamConfig, _format_error
 from rescam.inference.iterative import METHODS
 from rescam.scenes.simulate import SimulationSpec
-from rescam.trial import ROW_KEYS, run_trial, trial_seed
+from rescam.trial import ROW_KEYS, run_trial, trial_scenes, trial_seed
 
 __all__ = ["ExperimentConfig", "ExperimentTable", "Cell", "load_experiment", "experiment_from_dict",
            "experiment_to_toml", "cells", "run_grid", "read_rows", "write_table", "TRIAL_FN_ENV"]
@@ -189,6 +189,26 @@ def load_experiment(path: str | Path) -> ExperimentConfig:
     is the base of this one's (so a comparison config says only what it changes)."""
     path = Path(path)
     return _experiment_from_data(_read_toml(path, str(path)), path)
+
+
+class CellInputs(NamedTuple):
+    """What the grid gives Algorithm 1 for one cell (see :func:`cell_inputs`)."""
+    cfg: RescamConfig
+    spec: SimulationSpec            # the language of the scenes
+    scenes: Any                     # rescam.scenes.SceneSet
+    data_seed: int                  # the simulated recognizer's lattices
+    seed: int                       # the segmenter's and the kernel's
+
+
+def cell_inputs(config: str | Path, condition: str, method: str, n_candidates: int, trial: int) -> CellInputs:
+    """The settings, scenes and seeds of one cell of an experiment config: what its grid row was
+    computed from, for scripts that rerun a cell their own way (``experiments/list_selection.py``,
+    ``fragment_posterior.py --cell``, ...)."""
+    exp = load_experiment(config)
+    cfg, language = exp.settings(condition)
+    spec, scenes, dseed, seed = trial_scenes(method, n_candidates, trial, exp.experiment.base_seed, language,
+                                             exp.experiment.per_concept)
+    return CellInputs(cfg, spec, scenes, dseed, seed)
 
 
 def _experiment_from_data(data: dict, path: Path) -> ExperimentConfig:

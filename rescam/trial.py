@@ -53,8 +53,8 @@ def trial_seed(base_seed: int, method: str, n_candidates: int, trial: int) -> in
 def trial_scenes(method: str, n_candidates: int, trial: int, base_seed: int,
                  language: dict | SimulationSpec | None = None, per_concept: int | None = None):
     """(language spec, simulated scenes, data seed, trial seed) of one cell: what
-    :func:`run_trial` gives Algorithm 1, for scripts that rerun a cell their own way
-    (``experiments/list_selection.py``)."""
+    :func:`run_trial` gives Algorithm 1 (``rescam.grid.cell_inputs`` reads it from an experiment
+    config, for scripts that rerun a cell their own way)."""
     spec = EXPERIMENT1 if language is None else (
         language if isinstance(language, SimulationSpec) else SimulationSpec.model_validate(language))
     dseed, seed = data_seed(base_seed, n_candidates, trial), trial_seed(base_seed, method, n_candidates, trial)

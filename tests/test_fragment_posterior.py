@@ -79,3 +79,28 @@ def test_corpus_log_prob_restores_the_state_and_prefers_one_shared_type():
     assert lp[1] > lp[2] + 1.0             # whole above cut
     assert abs(lp[0] - lp[2]) < 1.0        # x is the cut state: the same up to Monte-Carlo error
     assert np.array_equal(ch.state.ctx_c[: len(before)], before)   # the chain's words are back
+
+
+def test_run_cell_scores_the_chains_of_the_last_iteration(tmp_path):
+    """--cell on a tiny ReSCAM+O cell (test_iterative's settings: bookkeeping, not quality): one
+    total per chain, and the selected chain's whole tokens are those of the last iteration's
+    selected list, so the scored copy is the state the last lists came from."""
+    from rescam.grid import experiment_from_dict, experiment_to_toml, load_experiment
+    from test_iterative import SMALL
+
+    data = load_experiment(_PATH.parents[1] / "configs" / "experiment2.toml").model_dump(mode="json")
+    data["experiment"].update(methods=["rescam+o"], candidates=[3], trials=1, per_concept=4)
+    for section, values in SMALL.items():
+        data["rescam"][section].update(values)
+    config = tmp_path / "tiny.toml"
+    config.write_text(experiment_to_toml(experiment_from_dict(data)))
+    words = ["mae", "migi", "terebi", "tsukue"]
+    rows, totals, result = fragment_posterior.run_cell(str(config), "", 0, words=words, repeats=2)
+    last = result.iterations[-1]
+    assert [t["chain"] for t in totals] == [0, 1, 2] and all(np.isfinite(t["score"]) for t in totals)
+    said = [w for sentence in last.sentences for w in sentence]
+    assert totals[last.selected]["whole_tokens"] == {w: said.count(w) for w in words}
+    assert {r["chain"] for r in rows} <= {0, 1, 2} and {r["word"] for r in rows} <= set(words)
+    table = fragment_posterior.chain_table(totals, last.selected).splitlines()
+    assert table[0] == "| chain | log p(words) + acoustic | mae | migi | terebi | tsukue |"
+    assert f"| {last.selected} (selected) |" in table[2 + last.selected]

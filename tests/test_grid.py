@@ -23,8 +23,8 @@ from typer.testing import CliRunner
 from _grid_trials import fake_trial
 from rescam.cli import app
 from rescam.config import ConfigError, RescamConfig
-from rescam.grid import (TRIAL_FN_ENV, Cell, cells, experiment_from_dict, experiment_to_toml, load_experiment,
-                         read_rows, run_grid)
+from rescam.grid import (TRIAL_FN_ENV, Cell, cell_inputs, cells, experiment_from_dict, experiment_to_toml,
+                         load_experiment, read_rows, run_grid)
 from rescam.scenes.simulate import six_concepts_spec
 from rescam.trial import data_seed, trial_seed
 
@@ -100,6 +100,18 @@ def test_language_key_takes_another_files_language_and_local_keys_go_on_top(tmp_
     (tmp_path / "run.toml").write_text(experiment_to_toml(changed))
     (tmp_path / "grid.toml").unlink()
     assert load_experiment(tmp_path / "run.toml") == changed
+
+
+def test_cell_inputs_are_the_condition_settings_scenes_and_seeds_of_the_grid_row():
+    """A comparison config's cell: its condition's settings over the base, its language's scenes
+    (Experiment II's object words, 19 per concept), and the seeds the grid gives that row."""
+    path = REPO / "configs/experiment2_block_beam_length375.toml"
+    exp = load_experiment(path)
+    name = exp.conditions[0].name
+    cfg, spec, scenes, dseed, seed = cell_inputs(path, name, "rescam+o", 3, 7)
+    assert cfg == exp.settings(name)[0] and cfg.segmentation.length_mean == 3.75
+    assert spec.object_words == exp.language.object_words and len(scenes.scenes) == 4 * 19
+    assert (dseed, seed) == (data_seed(0, 3, 7), trial_seed(0, "rescam+o", 3, 7))
 
 
 @pytest.mark.parametrize("setup, ref, expected", [
@@ -209,6 +221,7 @@ _E1_TWO3 = _with(_E1_PAPER_EQ16, "segmentation", channel_two_edit_units=3)   # +
     ("experiment2", "experiment2_block", {"ch002_del05_two4_lm2_crp01_final_spread_consensus_block20": _E2_BLOCK}),
     ("experiment2", "experiment2_block_beam", {_E2_BLOCK_BEAM_NAME: _E2_BLOCK_BEAM}),
     ("experiment2", "experiment2_block_beam_j20", {_E2_BLOCK_BEAM_NAME: _E2_BLOCK_BEAM}),
+    ("experiment2", "experiment2_block_beam_heldout", {_E2_BLOCK_BEAM_NAME: _E2_BLOCK_BEAM}),
     ("experiment2_madeup", "experiment2_madeup_block_beam", {_E2_BLOCK_BEAM_NAME: _E2_BLOCK_BEAM}),
     ("experiment2", "experiment2_per", {"per000": {"recognizer": {"per": 0.0}}, "per010": {"recognizer": {"per": 0.1}},
                                         "per005": {"recognizer": {"per": 0.05}},

@@ -258,3 +258,20 @@ def test_consensus_selection_picks_the_list_closest_to_the_others(scenes, method
         # the same sums of at most K = 3 shares in another order: only float rounding (~1e-16) differs
         assert it.consensus == pytest.approx(agree.tolist(), abs=1e-12)
         assert it.summary()["consensus"] == it.consensus
+
+
+def test_on_segmented_sees_the_state_of_each_iterations_lists_and_changes_nothing(scenes, cfg, rescam_run):
+    """The hook is called once per iteration, after the sweeps, with the segmenter whose chain k
+    holds list k of that iteration (the selected one is the LM's corpus); the run with the hook
+    gives the same lists and final words as the one without (same seed)."""
+    seen = []
+
+    def on_segmented(g, seg):
+        seen.append((g, seg.lists().words))
+
+    run = run_algorithm1(scenes, cfg, "rescam", seed=3, on_segmented=on_segmented)
+    assert [g for g, _ in seen] == [1, 2]
+    for (g, lists), it in zip(seen, run.iterations):
+        assert lists[it.selected] == it.sentences
+    assert [it.sentences for it in run.iterations] == [it.sentences for it in rescam_run.iterations]
+    assert run.final_words == rescam_run.final_words
