@@ -246,8 +246,6 @@ _E1_TWO3 = _with(_E1_PAPER_EQ16, "segmentation", channel_two_edit_units=3)   # +
         _E2_BLOCK_BEAM_NAME + "_len375": _E2_LEN375}),
     ("experiment2", "experiment2_block_beam_length375_heldout", {
         _E2_BLOCK_BEAM_NAME + "_len375": _E2_LEN375}),
-    ("experiment2_madeup", "experiment2_madeup_block_beam_length375", {
-        _E2_BLOCK_BEAM_NAME + "_len375": _E2_LEN375}),
     ("experiment2", "experiment2_block_beam_weighted", {
         "ch002_del05_two4_lm2_crp01_final_spread_consensus_w1_block20_beam96":
             _with(_E2_BLOCK_BEAM, "iterative", consensus_weight=1.0)}),
