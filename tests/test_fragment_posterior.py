@@ -85,15 +85,9 @@ def test_run_cell_scores_the_chains_of_the_last_iteration(tmp_path):
     """--cell on a tiny ReSCAM+O cell (test_iterative's settings: bookkeeping, not quality): one
     total per chain, and the selected chain's whole tokens are those of the last iteration's
     selected list, so the scored copy is the state the last lists came from."""
-    from rescam.grid import experiment_from_dict, experiment_to_toml, load_experiment
-    from test_iterative import SMALL
+    from test_iterative import tiny_experiment2_config
 
-    data = load_experiment(_PATH.parents[1] / "configs" / "experiment2.toml").model_dump(mode="json")
-    data["experiment"].update(methods=["rescam+o"], candidates=[3], trials=1, per_concept=4)
-    for section, values in SMALL.items():
-        data["rescam"][section].update(values)
-    config = tmp_path / "tiny.toml"
-    config.write_text(experiment_to_toml(experiment_from_dict(data)))
+    config, _ = tiny_experiment2_config(tmp_path)
     words = ["mae", "migi", "terebi", "tsukue"]
     rows, totals, result = fragment_posterior.run_cell(str(config), "", 0, words=words, repeats=2)
     last = result.iterations[-1]

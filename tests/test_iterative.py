@@ -23,6 +23,24 @@ SMALL = {"iterative": {"iterations": 2, "final_chains": 2},
          "inference": {"num_warmup": 10, "num_samples": 20}}
 
 
+def tiny_experiment2_config(tmp_path):
+    """configs/experiment2.toml cut to one ReSCAM+O cell (J = 3, one trial, 4 scenes per concept) with
+    the SMALL settings, written to ``tmp_path``: for the scripts that rerun a grid cell.  Returns
+    (its path, the experiment as a dict)."""
+    from pathlib import Path
+
+    from rescam.grid import experiment_from_dict, experiment_to_toml, load_experiment
+
+    base = Path(__file__).resolve().parents[1] / "configs" / "experiment2.toml"
+    data = load_experiment(base).model_dump(mode="json")
+    data["experiment"].update(methods=["rescam+o"], candidates=[3], trials=1, per_concept=4)
+    for section, values in SMALL.items():
+        data["rescam"][section].update(values)
+    config = tmp_path / "tiny.toml"
+    config.write_text(experiment_to_toml(experiment_from_dict(data)))
+    return config, data
+
+
 @pytest.fixture(scope="module")
 def scenes():
     return simulate_experiment1(2, seed=5, per_concept=4)

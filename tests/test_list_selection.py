@@ -84,15 +84,10 @@ def test_run_cell_records_each_lists_object_words_and_matches_the_grid_row(tmp_p
     bookkeeping, not quality): every iteration records each list's eq. (25) word per category and
     its count of true words, and the cell ends with the same location words as the grid's own row
     for it (same seeds)."""
-    from rescam.grid import experiment_from_dict, experiment_to_toml, load_experiment, run_grid
-    from test_iterative import SMALL
+    from rescam.grid import run_grid
+    from test_iterative import tiny_experiment2_config
 
-    data = load_experiment(_PATH.parents[1] / "configs" / "experiment2.toml").model_dump(mode="json")
-    data["experiment"].update(methods=["rescam+o"], candidates=[3], trials=1, per_concept=4)
-    for section, values in SMALL.items():
-        data["rescam"][section].update(values)
-    config = tmp_path / "tiny.toml"
-    config.write_text(experiment_to_toml(experiment_from_dict(data)))
+    config, data = tiny_experiment2_config(tmp_path)
     records, final_words, true_words, final_object_par = list_selection.run_cell(str(config), "", "rescam+o", 3, 0)
     objects = list(data["language"]["object_words"])
     assert true_words == ["mae", "ushiro", "migi", "hidari"] and [r["iteration"] for r in records] == [1, 2]
