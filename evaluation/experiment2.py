@@ -88,7 +88,10 @@ def object_word_table(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(records)
 
 
-def object_success(df: pd.DataFrame, threshold: float = 0.85) -> pd.DataFrame:
+OBJECT_PAR_BAR = 0.85   # issue 5's bar: every location word exact and mean object PAR >= this
+
+
+def object_success(df: pd.DataFrame, threshold: float = OBJECT_PAR_BAR) -> pd.DataFrame:
     """Per J: ReSCAM+O trials whose four location words are all learned exactly and whose mean
     object PAR is >= ``threshold`` (the first 'done when' of Experiment II)."""
     records = []

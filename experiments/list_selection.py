@@ -45,6 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rescam.evaluation.experiment2 import OBJECT_PAR_BAR
 from rescam.grid import cell_inputs
 from rescam.inference.estimate import point_estimate
 from rescam.inference.fit import draws
@@ -86,9 +87,6 @@ def object_par(words, true_objects) -> float:
     """Mean phoneme accuracy of one list's eq. (25) words against the true object words, category
     by category (Table 12's object PAR, as ``metrics.json`` computes it for the final estimate)."""
     return float(np.mean([phoneme_accuracy(w, t) for w, t in zip(words, true_objects)]))
-
-
-BAR_PAR = 0.85     # issue 5's bar: every location word exact and mean object PAR >= 0.85
 
 
 def run_cell(config: str, condition: str, method: str, n_candidates: int, trial: int):
@@ -198,10 +196,10 @@ def object_summary(directory: Path) -> str:
             continue
         n_true, K = len(run["true_words"]), len(last["exact"])
         loc = np.asarray(last["exact"]) == n_true
-        obj = np.asarray(last["object_par"]) >= BAR_PAR
+        obj = np.asarray(last["object_par"]) >= OBJECT_PAR_BAR
         k = last["selected"]
         final = (exact_count(run["final_words"], run["true_words"]) == n_true
-                 and run.get("final_object_par") is not None and run["final_object_par"] >= BAR_PAR)
+                 and run.get("final_object_par") is not None and run["final_object_par"] >= OBJECT_PAR_BAR)
         lines.append(f"| {path.stem} | {'yes' if final else 'no'} | {'yes' if loc[k] and obj[k] else 'no'} | "
                      f"{int(np.sum(loc & obj))}/{K} | {int(np.sum(loc))}/{K} | {int(np.sum(obj))}/{K} | "
                      f"{last['object_par'][k]:.3f} / {max(last['object_par']):.3f} |")
