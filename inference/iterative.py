@@ -183,20 +183,29 @@ def _uniform_lm():
     return UniformLM(syllable_units())     # Sec. 3.3.1: the initial LM has only the syllables
 
 
-def recognize_words(phon, cfg: RescamConfig, lm, words, sentences=()) -> list[list[str]]:
+def recognize_words(phon, cfg: RescamConfig, lm, words, sentences=(), lists: int = 1) -> list[list[str]]:
     """Step (i) of the final iteration (Fig. 4C): the 1-best word sequence of each utterance.
 
     With ``iterative.final_channel``, the words of the selected list ``sentences`` get the
-    channel's pronunciation variants (``rescam.lexicon.channel.pronunciation_variants``)."""
-    variants = None
-    if cfg.iterative.final_channel:
-        variants = pronunciation_variants(sentences, syllable_lexicon().values(), channel_from_config(cfg))
+    channel's pronunciation variants (``rescam.lexicon.channel.pronunciation_variants``).
+    ``lists``: how many lists ``sentences`` pools (``iterative.final_lm = "lists"``); a word needs
+    ``lists`` times ``segmentation.channel_min_utterances`` sentences, the same share as in one list."""
+    variants = final_variants(sentences, cfg, lists) if cfg.iterative.final_channel else None
     _, recs = recognize_lattices(phon, cfg, lm, words, variants, nbest=True)
     out = [list(r.best) for r in recs]
     for r, utt in zip(recs, out):
         if not utt:
             raise ValueError(f"{r.word_lattice.name}: final recognition gave an empty word sequence")
     return out
+
+
+def final_variants(sentences, cfg: RescamConfig, lists: int = 1) -> dict:
+    """The final recognition's pronunciation variants of the words of ``sentences``, which pool
+    ``lists`` lists: the channel's count thresholds scale with ``lists``, so K copies of one list
+    give the variants of that list."""
+    channel = channel_from_config(cfg)
+    channel = dataclasses.replace(channel, min_utterances=channel.min_utterances * lists)
+    return pronunciation_variants(sentences, syllable_lexicon().values(), channel)
 
 
 # --------------------------------------------------------------------------------- (ii)
@@ -318,6 +327,22 @@ def update_lm(sentences, location_words, cfg: RescamConfig, method: Method, obje
     return lm_from_config(cfg.recognition, sentences, vocab=vocab, word_to_class=classes), lexicon_words
 
 
+def pooled_corpus(result: Fit, ids: np.ndarray, vocabs, word_lists, method: Method):
+    """``iterative.final_lm = "lists"``: the K lists of the last iteration as one corpus for the
+    final LM, each list with its own location (and object) words: ``(sentences, location words,
+    object words, K)`` of K x N scenes.  Not in the paper, whose final LM is the selected list's alone
+    (Fig. 4C): pooling reads the K chains of the segmenter as K draws of one posterior and gives
+    the final recognition their average LM, so a word form that only some lists hold stays in the
+    lexicon and the LM weighs it by how many hold it."""
+    sentences, loc, obj = [], [], ([] if method.objects else None)
+    for k, lst in enumerate(word_lists):
+        sentences += [list(u) for u in lst]
+        loc += scene_location_words(result, k, ids, vocabs[k])
+        if method.objects:
+            obj += scene_location_words(result, k, ids, vocabs[k], "z_O")
+    return sentences, loc, obj, len(word_lists)
+
+
 # --------------------------------------------------------------------------------- the loop
 def _iteration_record(g, result, scores, k, vocab, lists, loc_words, obj_words, arrays, cfg, seconds,
                       agreement=None):
@@ -351,7 +376,7 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
     chains hold the K lists of iteration g (what ``experiments/fragment_posterior.py --cell`` scores;
     it must leave the segmenter as it found it). None of them changes the result.
     """
-    from rescam.learn import learn, learn_arrays, true_concepts
+    from rescam.learn import learn
 
     method = get_method(method)
     seed = cfg.inference.seed if seed is None else int(seed)
@@ -365,6 +390,7 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
     n_lists = cfg.segmentation.lists if method.mutual_information else 1
     seg = make_segmenter(cfg, units="syllable", lists=n_lists, seed=seed)
     lm, lexicon_words, history = None, (), []
+    final_corpus = None                    # G = 0: the final recognition has the syllables only
     G = cfg.iterative.iterations
     bar = _progress(G, method, progress)
     for g in range(1, G + 1):
@@ -391,6 +417,9 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
             loc_words = scene_location_words(result, k, ids, vocabs[k])
             obj_words = scene_location_words(result, k, ids, vocabs[k], "z_O") if method.objects else None
             lm, lexicon_words = update_lm(lists.words[k], loc_words, cfg, method, obj_words)
+            final_corpus = (lists.words[k], loc_words, obj_words, 1)
+            if g == G and cfg.iterative.final_lm == "lists":
+                final_corpus = pooled_corpus(result, ids, vocabs, lists.words, method)
             record = _iteration_record(g, result, scores, k, vocabs[k], lists, loc_words, obj_words, arrays, cfg,
                                        timer.take(), agreement)
         history.append(record)
@@ -401,16 +430,32 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
             bar.update(1)
     if bar is not None:
         bar.close()
-    # final iteration (Fig. 4C): word sequences by recognition only, then concept learning
+    final, final_words = final_iteration(phon, arrays, scene_set, cfg, method, final_corpus, seed, timer)
+    return Algorithm1Result(method, history, final, final_words, dict(timer.total))
+
+
+def final_iteration(phon, arrays, scene_set: SceneSet, cfg: RescamConfig, method: Method, corpus, seed: int,
+                    timer=None):
+    """The final iteration (Fig. 4C): word sequences by recognition only, with the LM of
+    ``corpus`` = ``(sentences, location words, object words, lists pooled)`` (:func:`update_lm`;
+    the selected list of iteration G, or :func:`pooled_corpus`; None: the syllables only), then
+    concept learning on them.  Returns ``(LearnResult, word sequences)``."""
+    from rescam.learn import learn_arrays, true_concepts
+
+    timer = timer or _Timer()
+    lm, lexicon_words, sentences, lists = None, (), (), 1
+    if corpus is not None:
+        sentences, loc_words, obj_words, lists = corpus
+        lm, lexicon_words = update_lm(sentences, loc_words, cfg, method, obj_words)
     with timer("recognition"):
-        final_words = recognize_words(phon, cfg, lm, lexicon_words, history[-1].sentences if history else ())
+        final_words = recognize_words(phon, cfg, lm, lexicon_words, sentences, lists)
     with timer("concept_learning"):
         ids, mask, vocabs = padded_arrays([final_words], cfg)
         final_arrays = dataclasses.replace(arrays, words=ids[0], word_mask=mask[0], vocab=vocabs[0])
         final = learn_arrays(final_arrays, _with_chains(cfg, cfg.iterative.final_chains),
                              true_concepts(scene_set, arrays), seed=seed, method=method.name, driver="scan",
                              model=method.model)
-    return Algorithm1Result(method, history, final, final_words, dict(timer.total))
+    return final, final_words
 
 
 def _progress(total: int, method: Method, on: bool):

@@ -321,6 +321,10 @@ class IterativeSettings(_Strict):
     # spelling one close unit from a widespread word of the selected list may be read as that word
     # (rescam.lexicon.channel.pronunciation_variants; not in the paper, off by default)
     final_channel: bool = False
+    # the corpus of the final LM (Fig. 4C): "selected", the list selected at iteration G (the paper),
+    # or "lists", all K lists of iteration G pooled, each with its own location and object words
+    # (rescam.inference.iterative.pooled_corpus; not in the paper)
+    final_lm: Literal["selected", "lists"] = "selected"
 
 
 class RescamConfig(_Strict):

@@ -293,3 +293,61 @@ def test_on_segmented_sees_the_state_of_each_iterations_lists_and_changes_nothin
         assert lists[it.selected] == it.sentences
     assert [it.sentences for it in run.iterations] == [it.sentences for it in rescam_run.iterations]
     assert run.final_words == rescam_run.final_words
+
+
+def test_final_lm_lists_pools_every_list_of_the_last_iteration(cfg):
+    """iterative.final_lm = "lists": the final recognition's LM is built from all K lists of
+    iteration G, each with its own location and object words (pooled_corpus), and the final
+    iteration recomputed from the hooks with final_iteration gives the same words and estimate; the
+    default ("selected") is the selected list's corpus, as final_iteration of that corpus gives."""
+    from rescam.inference.iterative import final_iteration, pooled_corpus, scene_location_words
+    from rescam.lexicon.pipeline import phoneme_lattices
+
+    data = simulate_experiment2(2, seed=5, per_concept=4)
+    method = get_method("rescam+o")
+    pooled_cfg = cfg.model_copy(update={"iterative": cfg.iterative.model_copy(update={"final_lm": "lists"})})
+    last = {}
+
+    def on_segmented(g, seg):
+        last["lists"] = seg.lists().words
+
+    def on_lists(g, fit, ids, vocabs, scores, k):
+        last.update(fit=fit, ids=ids, vocabs=vocabs, k=k)
+
+    run = run_algorithm1(data, pooled_cfg, method, seed=3, on_segmented=on_segmented, on_lists=on_lists)
+    corpus = pooled_corpus(last["fit"], last["ids"], last["vocabs"], last["lists"], method)
+    sentences, loc, obj, n = corpus
+    K, N = len(last["lists"]), len(data.scenes)
+    assert n == K == 3 and len(sentences) == len(loc) == len(obj) == K * N
+    assert sentences[N:2 * N] == last["lists"][1]
+    assert loc[2 * N:] == scene_location_words(last["fit"], 2, last["ids"], last["vocabs"][2])
+    phon = phoneme_lattices(data, pooled_cfg, seed=3)
+    final, words = final_iteration(phon, data.to_arrays(), data, pooled_cfg, method, corpus, 3)
+    assert words == run.final_words
+    assert final.metrics["object_words"] == run.final.metrics["object_words"]
+    # the selected list's corpus reproduces the default run (same seeds, only the final LM differs)
+    default = run_algorithm1(data, cfg, method, seed=3)
+    assert [it.sentences for it in default.iterations] == [it.sentences for it in run.iterations]
+    k = run.iterations[-1].selected
+    it = run.iterations[-1]
+    _, selected_words = final_iteration(phon, data.to_arrays(), data, cfg, method,
+                                        (last["lists"][k], it.location_words, it.object_words, 1), 3)
+    assert selected_words == default.final_words
+
+
+def test_final_variants_of_k_copies_of_a_list_are_that_lists():
+    """The channel's thresholds scale with the lists pooled, so pooling changes which words get
+    variants only through what the lists say, not through how many lists there are."""
+    from rescam.inference.iterative import final_variants
+
+    channel = load_config(overrides={"segmentation": {"channel_eps": 0.02, "channel_deletion_share": 0.5,
+                                                      "channel_two_edit_units": 4}})
+    sentences = ([["terebi", "no", "hidari"]] * 4 + [["tereba", "no", "hidari"]] + [["pasokoN", "yori", "mae"]] * 3
+                 + [["pasogoN", "yori", "mae"]])
+    one = final_variants(sentences, channel)
+    # said in >= 3 sentences with >= 2 units; 'tereba' (1 sentence) is read as 'terebi', not a word
+    assert set(one) == {"terebi", "hidari", "pasokoN", "yori", "mae"}
+    assert ("t", "e", "r", "e", "b", "a") in one["terebi"]
+    assert final_variants(sentences * 3, channel, lists=3) == one
+    unscaled = final_variants(sentences * 3, channel, lists=1)      # 3 sentences now: 'tereba' is a word
+    assert "tereba" in unscaled and "pasogoN" in unscaled

@@ -1,0 +1,146 @@
+"""The final LM from the selected list (the paper) or from all K lists pooled, on the same run.
+
+At the last iteration the segmenter's K chains are often split between two self-consistent
+forms of a word ('pasokoN' whole in 3 chains, 'paso koN' in 7; ``experiments/fragment_posterior.py
+--cell``), and the final recognition (Fig. 4C) reads only the selected list's lexicon and LM: a
+form the selected list lacks cannot be recognised at all. ``iterative.final_lm = "lists"``
+(``rescam.inference.iterative.pooled_corpus``) builds the final class 3-gram from all K lists of
+iteration G instead, each with its own location and object words, as the average over the
+segmenter's K draws.
+
+This script reruns one grid cell (same seeds, so the same row as the grid's), keeps what the
+last iteration held, and computes the final iteration both ways from the same Algorithm 1 run,
+so the two differ only in the final LM's corpus. Per trial it writes a JSON file with both
+finals' words and scores; ``--summarise DIR`` pairs them (issue 5's bar, McNemar's exact test,
+Wilcoxon on the object PAR) into ``DIR/summary.md``.
+
+Run from the repository root (one trial: about the grid's time per trial plus one final)::
+
+    .venv/bin/python experiments/final_lm.py configs/experiment2_block_beam.toml \\
+        --condition ch002_del05_two4_lm2_crp01_final_spread_consensus_block20_beam96 \\
+        --method rescam+o --candidates 3 --trials 0 10
+    .venv/bin/python experiments/final_lm.py --summarise experiments/results/final_lm
+
+A trial whose JSON exists is skipped, so a stopped run resumes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+from scipy.stats import binomtest, wilcoxon
+
+from rescam.evaluation.experiment2 import OBJECT_PAR_BAR
+from rescam.grid import cell_inputs
+from rescam.inference.iterative import final_iteration, get_method, pooled_corpus, run_algorithm1
+from rescam.lexicon.pipeline import phoneme_lattices
+
+OUT_DIR = Path("experiments/results/final_lm")
+FINALS = ("selected", "lists")
+KEYS = ("location_words", "object_words", "object_par", "ari", "par", "reference_accuracy", "n_concepts")
+
+
+def scores(metrics: dict, true_words: list[str]) -> dict:
+    """The row values of one final estimate, and issue 5's bar (every true location word learned,
+    mean object PAR >= OBJECT_PAR_BAR; ``rescam.evaluation.experiment2.object_success``)."""
+    row = {k: metrics.get(k) for k in KEYS}
+    row["locations_exact"] = all(w in row["location_words"] for w in true_words)
+    row["bar"] = row["locations_exact"] and (row["object_par"] or 0.0) >= OBJECT_PAR_BAR
+    return row
+
+
+def run_cell(config: str, condition: str, method: str, n_candidates: int, trial: int) -> dict:
+    """Run Algorithm 1 on one cell with the selected list's final LM, then the final iteration
+    again with the K lists of iteration G pooled; both finals' :func:`scores`."""
+    inp = cell_inputs(config, condition, method, n_candidates, trial)
+    cfg = inp.cfg.model_copy(update={"iterative": inp.cfg.iterative.model_copy(update={"final_lm": "selected"})})
+    G, last = cfg.iterative.iterations, {}
+
+    def on_segmented(g, seg):
+        if g == G:
+            last["lists"] = seg.lists().words
+
+    def on_lists(g, fit, ids, vocabs, scores_, k):
+        if g == G:
+            last.update(fit=fit, ids=ids, vocabs=vocabs)
+
+    m = get_method(method)
+    result = run_algorithm1(inp.scenes, cfg, m, seed=inp.seed, data_seed=inp.data_seed,
+                            on_segmented=on_segmented, on_lists=on_lists)
+    pooled = pooled_corpus(last["fit"], last["ids"], last["vocabs"], last["lists"], m)
+    phon = phoneme_lattices(inp.scenes, cfg, seed=inp.data_seed)
+    final, _ = final_iteration(phon, inp.scenes.to_arrays(), inp.scenes, cfg, m, pooled, inp.seed)
+    true_words = [c.word for c in inp.spec.concepts]
+    return {"config": config, "condition": condition, "method": method, "candidates": n_candidates,
+            "trial": trial, "true_words": true_words, "seconds": result.seconds,
+            "selected": scores(result.final.metrics, true_words), "lists": scores(final.metrics, true_words)}
+
+
+def summarise(directory: Path) -> str:
+    """A Markdown page pairing the two finals over every trial JSON in ``directory``."""
+    runs = sorted((json.loads(p.read_text()) for p in directory.glob("*.json")),
+                  key=lambda r: (r["config"], r["condition"], r["method"], r["candidates"], r["trial"]))
+    if not runs:
+        raise SystemExit(f"{directory}: no trial JSON files")
+    lines = ["| run | trial | the bar: selected / lists | location words: selected / lists | "
+             "object PAR: selected / lists |", "|---|---|---|---|---|"]
+    for r in runs:
+        a, b = r["selected"], r["lists"]
+        lines.append(f"| {Path(r['config']).stem} {r['method']} J={r['candidates']} | {r['trial']} | "
+                     f"{'yes' if a['bar'] else 'no'} / {'yes' if b['bar'] else 'no'} | "
+                     f"{' '.join(a['location_words'])} / {' '.join(b['location_words'])} | "
+                     f"{a['object_par'] or 0:.3f} / {b['object_par'] or 0:.3f} |")
+    bar = np.array([[r[f]["bar"] for f in FINALS] for r in runs])
+    par = np.array([[r[f]["object_par"] or 0.0 for f in FINALS] for r in runs])
+    gain, lose = int(np.sum(~bar[:, 0] & bar[:, 1])), int(np.sum(bar[:, 0] & ~bar[:, 1]))
+    p_bar = binomtest(gain, gain + lose).pvalue if gain + lose else 1.0
+    diff = par[:, 1] - par[:, 0]
+    p_par = wilcoxon(diff).pvalue if np.any(diff != 0) else 1.0
+    lines += ["", f"- Trials: {len(runs)}. The bar: selected {int(bar[:, 0].sum())}, lists {int(bar[:, 1].sum())} "
+              f"({gain} gain, {lose} lose; McNemar's exact p = {p_bar:.3g}).",
+              f"- Mean object PAR: selected {par[:, 0].mean():.3f}, lists {par[:, 1].mean():.3f} (higher in "
+              f"{int(np.sum(diff > 0))}, lower in {int(np.sum(diff < 0))}; Wilcoxon p = {p_par:.3g})."]
+    for f in FINALS:
+        exact = sum(r[f]["locations_exact"] for r in runs)
+        lines.append(f"- {f}: every location word exact in {exact}; mean ARI "
+                     f"{np.mean([r[f]['ari'] for r in runs]):.3f}, PAR {np.mean([r[f]['par'] for r in runs]):.3f}, "
+                     f"reference accuracy {np.mean([r[f]['reference_accuracy'] for r in runs]):.3f}.")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("config", nargs="?")
+    ap.add_argument("--condition", default="")
+    ap.add_argument("--method", default="rescam+o")
+    ap.add_argument("--candidates", type=int, default=3)
+    ap.add_argument("--trials", type=int, nargs=2, default=(0, 1), metavar=("FIRST", "STOP"),
+                    help="trials FIRST .. STOP-1")
+    ap.add_argument("--out", type=Path, default=OUT_DIR, help="directory of the per-trial JSON files")
+    ap.add_argument("--summarise", type=Path, default=None, metavar="DIR",
+                    help="write DIR/summary.md from the .json files in DIR (no run)")
+    args = ap.parse_args(argv)
+    if args.summarise is not None:
+        page = "# Final LM: the selected list against the K lists pooled\n\n" + summarise(args.summarise)
+        (args.summarise / "summary.md").write_text(page)
+        print(page)
+        return
+    if args.config is None:
+        ap.error("config: required unless --summarise is given")
+    args.out.mkdir(parents=True, exist_ok=True)
+    for trial in range(*args.trials):
+        path = args.out / f"{Path(args.config).stem}_{args.method}_j{args.candidates}_t{trial}.json"
+        if path.exists():
+            continue
+        record = run_cell(args.config, args.condition, args.method, args.candidates, trial)
+        path.write_text(json.dumps(record, indent=1))
+        a, b = record["selected"], record["lists"]
+        print(f"trial {trial}: bar {a['bar']} -> {b['bar']}; object PAR {a['object_par']:.3f} -> "
+              f"{b['object_par']:.3f}; {' '.join(b['location_words'])}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
