@@ -80,17 +80,24 @@ def run_cell(config: str, condition: str, method: str, n_candidates: int, trial:
 
 
 def summarise(directory: Path) -> str:
-    """A Markdown page pairing the two finals over every trial JSON in ``directory``."""
-    runs = sorted((json.loads(p.read_text()) for p in directory.glob("*.json")),
-                  key=lambda r: (r["config"], r["condition"], r["method"], r["candidates"], r["trial"]))
+    """A Markdown page pairing the two finals over every trial JSON in ``directory``, one section
+    per (config, method, J)."""
+    runs = [json.loads(p.read_text()) for p in directory.glob("*.json")]
     if not runs:
         raise SystemExit(f"{directory}: no trial JSON files")
-    lines = ["| run | trial | the bar: selected / lists | location words: selected / lists | "
-             "object PAR: selected / lists |", "|---|---|---|---|---|"]
+    groups: dict[str, list[dict]] = {}
+    for r in sorted(runs, key=lambda r: (r["config"], r["method"], r["candidates"], r["trial"])):
+        groups.setdefault(f"{Path(r['config']).stem}, {r['method']}, J = {r['candidates']}", []).append(r)
+    return "\n".join(f"## {name}\n\n{pair_table(group)}" for name, group in groups.items())
+
+
+def pair_table(runs: list[dict]) -> str:
+    """Per trial the two finals' bar, location words and object PAR; then the paired counts."""
+    lines = ["| trial | the bar: selected / lists | location words: selected / lists | object PAR: selected / lists |",
+             "|---|---|---|---|"]
     for r in runs:
         a, b = r["selected"], r["lists"]
-        lines.append(f"| {Path(r['config']).stem} {r['method']} J={r['candidates']} | {r['trial']} | "
-                     f"{'yes' if a['bar'] else 'no'} / {'yes' if b['bar'] else 'no'} | "
+        lines.append(f"| {r['trial']} | {'yes' if a['bar'] else 'no'} / {'yes' if b['bar'] else 'no'} | "
                      f"{' '.join(a['location_words'])} / {' '.join(b['location_words'])} | "
                      f"{a['object_par'] or 0:.3f} / {b['object_par'] or 0:.3f} |")
     bar = np.array([[r[f]["bar"] for f in FINALS] for r in runs])

@@ -232,13 +232,14 @@ def chain_table(totals, selected: int) -> str:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--experiment", type=int, choices=(1, 2), default=2)
-    ap.add_argument("--seeds", type=int, nargs="+", default=[900])
-    ap.add_argument("--lists", type=int, default=4, help="segmenter chains per seed")
+    ap.add_argument("--experiment", type=int, choices=(1, 2), default=None, help="default 2; not with --cell")
+    ap.add_argument("--seeds", type=int, nargs="+", default=None, help="default 900; not with --cell")
+    ap.add_argument("--lists", type=int, default=None, help="segmenter chains per seed (default 4; not with --cell)")
     ap.add_argument("--repeats", type=int, default=20, help="random orders per score")
     ap.add_argument("--words", nargs="*", default=None, help="true words to test (default: all)")
     ap.add_argument("--set", action="append", type=setting, default=[], metavar="KEY=VALUE")
-    ap.add_argument("--out", default=None, help="write the rows as JSON lines here")
+    ap.add_argument("--out", default=None, help="write the rows as JSON lines here (with --cell also each "
+                                                "chain's totals, to OUT.chains.jsonl)")
     ap.add_argument("--cell", default=None, metavar="CONFIG",
                     help="rerun a cell of this experiment config and score its last iteration instead")
     ap.add_argument("--condition", default="", help="with --cell: the condition")
@@ -248,20 +249,27 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     overrides = dict(args.set)
     start = time.perf_counter()
+    totals = None
     if args.cell:
         if overrides:
             ap.error("--set: not with --cell (the config's condition sets the segmenter)")
+        for name in ("experiment", "seeds", "lists"):
+            if getattr(args, name) is not None:
+                ap.error(f"--{name}: not with --cell (the cell's config and seeds set it)")
         rows, totals, result = run_cell(args.cell, args.condition, args.trial, args.method, args.candidates,
                                         args.words, args.repeats)
         print(chain_table(totals, result.iterations[-1].selected))
         print()
     else:
-        rows = run(args.experiment, args.seeds, overrides, args.lists, args.repeats, args.words)
+        rows = run(args.experiment or 2, args.seeds or [900], overrides, args.lists or 4, args.repeats, args.words)
     print(summary(rows))
     print(f"\n{len(rows)} (seed, chain, word, cut) with sites; {time.perf_counter() - start:.0f} s")
     if args.out:
         with open(args.out, "w") as f:
             f.writelines(json.dumps(r) + "\n" for r in rows)
+        if totals is not None:
+            with open(f"{args.out}.chains.jsonl", "w") as f:
+                f.writelines(json.dumps(t) + "\n" for t in totals)
 
 
 if __name__ == "__main__":

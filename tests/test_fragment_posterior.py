@@ -6,6 +6,7 @@ import importlib.util
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from rescam.lexicon.ffbs import add_path, remove_path
 from rescam.lexicon.pipeline import syllable_units, text_units
@@ -98,3 +99,12 @@ def test_run_cell_scores_the_chains_of_the_last_iteration(tmp_path):
     table = fragment_posterior.chain_table(totals, last.selected).splitlines()
     assert table[0] == "| chain | log p(words) + acoustic | mae | migi | terebi | tsukue |"
     assert f"| {last.selected} (selected) |" in table[2 + last.selected]
+
+
+@pytest.mark.parametrize("flag", [["--experiment", "1"], ["--seeds", "901"], ["--lists", "2"]])
+def test_cell_refuses_the_arguments_it_would_ignore(flag, capsys):
+    """--cell takes the data, seeds and chains from the cell; the first-iteration options are an
+    error with it, not silently dropped."""
+    with pytest.raises(SystemExit):
+        fragment_posterior.main(["--cell", "configs/experiment2_block_beam.toml", *flag])
+    assert f"{flag[0]}: not with --cell" in capsys.readouterr().err
