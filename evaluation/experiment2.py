@@ -91,12 +91,18 @@ def object_word_table(df: pd.DataFrame) -> pd.DataFrame:
 OBJECT_PAR_BAR = 0.85   # issue 5's bar: every location word exact and mean object PAR >= this
 
 
+def meets_object_bar(location_words, true_words, object_par, threshold: float = OBJECT_PAR_BAR) -> bool:
+    """Issue 5's bar for one estimate: every true location word among the learned ones, and mean
+    object PAR (None: not scored) at least ``threshold``."""
+    return all(w in location_words for w in true_words) and object_par is not None and object_par >= threshold
+
+
 def object_success(df: pd.DataFrame, threshold: float = OBJECT_PAR_BAR) -> pd.DataFrame:
     """Per J: ReSCAM+O trials whose four location words are all learned exactly and whose mean
-    object PAR is >= ``threshold`` (the first 'done when' of Experiment II)."""
+    object PAR is >= ``threshold`` (the first 'done when' of Experiment II; :func:`meets_object_bar`)."""
     records = []
     for j, group in df[df["method"] == B].groupby("n_candidates"):
-        ok = [all(c["word"] in r["location_words"] for c in r["true_concepts"]) and (r["object_par"] or 0) >= threshold
+        ok = [meets_object_bar(r["location_words"], [c["word"] for c in r["true_concepts"]], r["object_par"], threshold)
               for _, r in group.iterrows()]
         records.append({"J": int(j), "trials": len(ok), f"location exact and object PAR >= {threshold}": int(sum(ok)),
                         "mean object PAR": float(group["object_par"].astype(float).mean())})

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import binomtest, wilcoxon
 
-from rescam.evaluation.experiment2 import OBJECT_PAR_BAR
+from rescam.evaluation.experiment2 import meets_object_bar
 from rescam.grid import cell_inputs
 from rescam.inference.iterative import final_iteration, get_method, pooled_corpus, run_algorithm1
 from rescam.lexicon.pipeline import phoneme_lattices
@@ -45,10 +45,10 @@ KEYS = ("location_words", "object_words", "object_par", "ari", "par", "reference
 
 def scores(metrics: dict, true_words: list[str]) -> dict:
     """The row values of one final estimate, and issue 5's bar (every true location word learned,
-    mean object PAR >= OBJECT_PAR_BAR; ``rescam.evaluation.experiment2.object_success``)."""
+    mean object PAR >= 0.85; ``rescam.evaluation.experiment2.meets_object_bar``)."""
     row = {k: metrics.get(k) for k in KEYS}
     row["locations_exact"] = all(w in row["location_words"] for w in true_words)
-    row["bar"] = row["locations_exact"] and (row["object_par"] or 0.0) >= OBJECT_PAR_BAR
+    row["bar"] = meets_object_bar(row["location_words"], true_words, row["object_par"])
     return row
 
 

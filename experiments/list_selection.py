@@ -45,7 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rescam.evaluation.experiment2 import OBJECT_PAR_BAR
+from rescam.evaluation.experiment2 import OBJECT_PAR_BAR, meets_object_bar
 from rescam.grid import cell_inputs
 from rescam.inference.estimate import point_estimate
 from rescam.inference.fit import draws
@@ -198,8 +198,7 @@ def object_summary(directory: Path) -> str:
         loc = np.asarray(last["exact"]) == n_true
         obj = np.asarray(last["object_par"]) >= OBJECT_PAR_BAR
         k = last["selected"]
-        final = (exact_count(run["final_words"], run["true_words"]) == n_true
-                 and run.get("final_object_par") is not None and run["final_object_par"] >= OBJECT_PAR_BAR)
+        final = meets_object_bar(run["final_words"], run["true_words"], run.get("final_object_par"))
         lines.append(f"| {path.stem} | {'yes' if final else 'no'} | {'yes' if loc[k] and obj[k] else 'no'} | "
                      f"{int(np.sum(loc & obj))}/{K} | {int(np.sum(loc))}/{K} | {int(np.sum(obj))}/{K} | "
                      f"{last['object_par'][k]:.3f} / {max(last['object_par']):.3f} |")
