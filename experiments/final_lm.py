@@ -35,7 +35,7 @@ from scipy.stats import binomtest, wilcoxon
 
 from rescam.evaluation.experiment2 import meets_object_bar
 from rescam.grid import cell_inputs
-from rescam.inference.iterative import final_iteration, get_method, pooled_corpus, run_algorithm1
+from rescam.inference.iterative import final_iteration, get_method, pooled_corpus, run_algorithm1, update_lm
 from rescam.lexicon.pipeline import phoneme_lattices
 
 OUT_DIR = Path("experiments/results/final_lm")
@@ -70,9 +70,10 @@ def run_cell(config: str, condition: str, method: str, n_candidates: int, trial:
     m = get_method(method)
     result = run_algorithm1(inp.scenes, cfg, m, seed=inp.seed, data_seed=inp.data_seed,
                             on_segmented=on_segmented, on_lists=on_lists)
-    pooled = pooled_corpus(last["fit"], last["ids"], last["vocabs"], last["lists"], m)
+    sentences, loc, obj, K = pooled_corpus(last["fit"], last["ids"], last["vocabs"], last["lists"], m)
+    lm, words = update_lm(sentences, loc, cfg, m, obj)
     phon = phoneme_lattices(inp.scenes, cfg, seed=inp.data_seed)
-    final, _ = final_iteration(phon, inp.scenes.to_arrays(), inp.scenes, cfg, m, pooled, inp.seed)
+    final, _ = final_iteration(phon, inp.scenes.to_arrays(), inp.scenes, cfg, m, lm, words, sentences, K, inp.seed)
     true_words = [c.word for c in inp.spec.concepts]
     return {"config": config, "condition": condition, "method": method, "candidates": n_candidates,
             "trial": trial, "true_words": true_words, "seconds": result.seconds,

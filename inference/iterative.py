@@ -390,7 +390,7 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
     n_lists = cfg.segmentation.lists if method.mutual_information else 1
     seg = make_segmenter(cfg, units="syllable", lists=n_lists, seed=seed)
     lm, lexicon_words, history = None, (), []
-    final_corpus = None                    # G = 0: the final recognition has the syllables only
+    sentences, n_pooled = (), 1            # G = 0: the final recognition has the syllables only
     G = cfg.iterative.iterations
     bar = _progress(G, method, progress)
     for g in range(1, G + 1):
@@ -416,10 +416,11 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
                 on_lists(g, result, ids, vocabs, scores, k)
             loc_words = scene_location_words(result, k, ids, vocabs[k])
             obj_words = scene_location_words(result, k, ids, vocabs[k], "z_O") if method.objects else None
-            lm, lexicon_words = update_lm(lists.words[k], loc_words, cfg, method, obj_words)
-            final_corpus = (lists.words[k], loc_words, obj_words, 1)
-            if g == G and cfg.iterative.final_lm == "lists":
-                final_corpus = pooled_corpus(result, ids, vocabs, lists.words, method)
+            corpus = (lists.words[k], loc_words, obj_words, 1)
+            if g == G and cfg.iterative.final_lm == "lists":   # the last LM serves the final only
+                corpus = pooled_corpus(result, ids, vocabs, lists.words, method)
+            sentences, lm_loc, lm_obj, n_pooled = corpus
+            lm, lexicon_words = update_lm(sentences, lm_loc, cfg, method, lm_obj)
             record = _iteration_record(g, result, scores, k, vocabs[k], lists, loc_words, obj_words, arrays, cfg,
                                        timer.take(), agreement)
         history.append(record)
@@ -430,23 +431,21 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
             bar.update(1)
     if bar is not None:
         bar.close()
-    final, final_words = final_iteration(phon, arrays, scene_set, cfg, method, final_corpus, seed, timer)
+    final, final_words = final_iteration(phon, arrays, scene_set, cfg, method, lm, lexicon_words, sentences,
+                                         n_pooled, seed, timer)
     return Algorithm1Result(method, history, final, final_words, dict(timer.total))
 
 
-def final_iteration(phon, arrays, scene_set: SceneSet, cfg: RescamConfig, method: Method, corpus, seed: int,
-                    timer=None):
-    """The final iteration (Fig. 4C): word sequences by recognition only, with the LM of
-    ``corpus`` = ``(sentences, location words, object words, lists pooled)`` (:func:`update_lm`;
-    the selected list of iteration G, or :func:`pooled_corpus`; None: the syllables only), then
-    concept learning on them.  Returns ``(LearnResult, word sequences)``."""
+def final_iteration(phon, arrays, scene_set: SceneSet, cfg: RescamConfig, method: Method, lm, lexicon_words,
+                    sentences=(), lists: int = 1, seed: int = 0, timer=None):
+    """The final iteration (Fig. 4C): word sequences by recognition only with LM ``lm`` over
+    ``lexicon_words`` (:func:`update_lm` of the selected list of iteration G, or of
+    :func:`pooled_corpus` with its ``lists``; None and (): the syllables only), then concept
+    learning on them.  ``sentences``: the LM's corpus, for the final channel's variants.  Returns
+    ``(LearnResult, word sequences)``."""
     from rescam.learn import learn_arrays, true_concepts
 
     timer = timer or _Timer()
-    lm, lexicon_words, sentences, lists = None, (), (), 1
-    if corpus is not None:
-        sentences, loc_words, obj_words, lists = corpus
-        lm, lexicon_words = update_lm(sentences, loc_words, cfg, method, obj_words)
     with timer("recognition"):
         final_words = recognize_words(phon, cfg, lm, lexicon_words, sentences, lists)
     with timer("concept_learning"):

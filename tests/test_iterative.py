@@ -322,16 +322,17 @@ def test_final_lm_lists_pools_every_list_of_the_last_iteration(cfg):
     assert sentences[N:2 * N] == last["lists"][1]
     assert loc[2 * N:] == scene_location_words(last["fit"], 2, last["ids"], last["vocabs"][2])
     phon = phoneme_lattices(data, pooled_cfg, seed=3)
-    final, words = final_iteration(phon, data.to_arrays(), data, pooled_cfg, method, corpus, 3)
+    lm, lexicon = update_lm(sentences, loc, pooled_cfg, method, obj)
+    assert set(lexicon) == {w for lst in last["lists"] for u in lst for w in u}
+    final, words = final_iteration(phon, data.to_arrays(), data, pooled_cfg, method, lm, lexicon, sentences, n, 3)
     assert words == run.final_words
     assert final.metrics["object_words"] == run.final.metrics["object_words"]
     # the selected list's corpus reproduces the default run (same seeds, only the final LM differs)
     default = run_algorithm1(data, cfg, method, seed=3)
     assert [it.sentences for it in default.iterations] == [it.sentences for it in run.iterations]
-    k = run.iterations[-1].selected
     it = run.iterations[-1]
-    _, selected_words = final_iteration(phon, data.to_arrays(), data, cfg, method,
-                                        (last["lists"][k], it.location_words, it.object_words, 1), 3)
+    lm, lexicon = update_lm(it.sentences, it.location_words, cfg, method, it.object_words)
+    _, selected_words = final_iteration(phon, data.to_arrays(), data, cfg, method, lm, lexicon, it.sentences, 1, 3)
     assert selected_words == default.final_words
 
 
