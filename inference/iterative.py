@@ -416,10 +416,9 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
                 on_lists(g, result, ids, vocabs, scores, k)
             loc_words = scene_location_words(result, k, ids, vocabs[k])
             obj_words = scene_location_words(result, k, ids, vocabs[k], "z_O") if method.objects else None
-            corpus = (lists.words[k], loc_words, obj_words, 1)
+            sentences, lm_loc, lm_obj, n_pooled = lists.words[k], loc_words, obj_words, 1
             if g == G and cfg.iterative.final_lm == "lists":   # the last LM serves the final only
-                corpus = pooled_corpus(result, ids, vocabs, lists.words, method)
-            sentences, lm_loc, lm_obj, n_pooled = corpus
+                sentences, lm_loc, lm_obj, n_pooled = pooled_corpus(result, ids, vocabs, lists.words, method)
             lm, lexicon_words = update_lm(sentences, lm_loc, cfg, method, lm_obj)
             record = _iteration_record(g, result, scores, k, vocabs[k], lists, loc_words, obj_words, arrays, cfg,
                                        timer.take(), agreement)
