@@ -103,6 +103,7 @@ def settings_from_config(cfg) -> SegmenterSettings:
         warm_sweeps=s.warm_sweeps, anneal_sweeps=s.anneal_sweeps, anneal_start=s.anneal_start,
         resample_hyper=s.resample_hyper, resample_length=s.resample_length, discount_prior=(s.discount_a, s.discount_b),
         strength_prior=(s.strength_shape, s.strength_rate), length_mean=s.length_mean,
+        bigram_strength_prior=None if s.bigram_strength_shape is None else (s.bigram_strength_shape, s.bigram_strength_rate),
         length_prior=(s.length_shape, s.length_rate), eos_base=s.eos_base, type_moves=s.type_moves,
         block_moves=s.block_moves,
         channel=channel_from_config(cfg))

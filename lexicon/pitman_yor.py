@@ -446,7 +446,8 @@ def _draw_d_theta(acc, prior):
 def resample_hyper(st, prior, length_prior, resample_length=True):
     """Resample (d, theta) of each level by Teh's auxiliary variables, and lam by conjugacy.
 
-    ``prior`` = (a_d, b_d, a_theta, b_theta) of Beta(d) and Gamma(theta);
+    ``prior[level]`` = (a_d, b_d, a_theta, b_theta) of that level's Beta(d) and Gamma(theta),
+    a float64[N_LEVELS, 4];
     ``length_prior`` = (a, b) of Gamma(lam) with lam the Poisson mean of (k - 1).
     """
     acc = np.zeros(4)
@@ -459,14 +460,14 @@ def resample_hyper(st, prior, length_prior, resample_length=True):
     for e in range(n_e):
         if st.e_head[e] != EMPTY:
             _aux_tables(st, st.e_head, e, st.d[0], acc)
-    st.d[0], st.theta[0] = _draw_d_theta(acc, prior)
+    st.d[0], st.theta[0] = _draw_d_theta(acc, prior[0])
     # level 1
     acc[:] = 0.0
     _aux_context(st.tot1[0], st.tot1[1], st.d[1], st.theta[1], acc)
     for w in range(len(st.w_c)):
         if st.w_head[w] != EMPTY:
             _aux_tables(st, st.w_head, w, st.d[1], acc)
-    st.d[1], st.theta[1] = _draw_d_theta(acc, prior)
+    st.d[1], st.theta[1] = _draw_d_theta(acc, prior[1])
     # level 2
     acc[:] = 0.0
     U = len(st.u_c)
@@ -476,14 +477,14 @@ def resample_hyper(st, prior, length_prior, resample_length=True):
     for i in range((U + 1) * U):
         if st.b_head[i] != EMPTY:
             _aux_tables(st, st.b_head, i, st.d[2], acc)
-    st.d[2], st.theta[2] = _draw_d_theta(acc, prior)
+    st.d[2], st.theta[2] = _draw_d_theta(acc, prior[2])
     # level 3
     acc[:] = 0.0
     _aux_context(st.tot3[0], st.tot3[1], st.d[3], st.theta[3], acc)
     for u in range(U):
         if st.u_head[u] != EMPTY:
             _aux_tables(st, st.u_head, u, st.d[3], acc)
-    st.d[3], st.theta[3] = _draw_d_theta(acc, prior)
+    st.d[3], st.theta[3] = _draw_d_theta(acc, prior[3])
     if not resample_length:
         return
     # Poisson length of the words drawn from G0 (one per level-1 table)

@@ -53,6 +53,8 @@ class SegmenterSettings:
     resample_length: bool = False   # conjugate draws of lam too (see docs/segmentation.md)
     discount_prior: tuple[float, float] = (1.0, 1.0)   # Beta(a, b) of each level's d
     strength_prior: tuple[float, float] = (10.0, 1.0)  # Gamma(shape, rate) of each level's theta
+    # Gamma(shape, rate) of the word bigram's theta (level 0) alone; None: strength_prior
+    bigram_strength_prior: tuple[float, float] | None = None
     length_mean: float = 3.0        # Poisson mean of (units - 1) of a new word
     length_prior: tuple[float, float] = (50.0, 10.0)   # Gamma(shape, rate) of that mean
     eos_base: float = 0.1           # G0(EOS)
@@ -68,6 +70,7 @@ class SegmenterSettings:
             "anneal_start": self.anneal_start >= 1.0, "length_mean": self.length_mean > 0,
             "eos_base": 0.0 < self.eos_base < 1.0,
             "discount_prior": min(self.discount_prior) > 0, "strength_prior": min(self.strength_prior) > 0,
+            "bigram_strength_prior": self.bigram_strength_prior is None or min(self.bigram_strength_prior) > 0,
             "length_prior": min(self.length_prior) > 0, "type_moves": self.type_moves >= 0,
             "block_moves": self.block_moves >= 0,
         }
@@ -248,12 +251,20 @@ class Segmenter:
                              inv_temp=inv_temp)
         if self.settings.resample_hyper:
             s = self.settings
-            prior = np.array([*s.discount_prior, *s.strength_prior], np.float64)
-            pitman_yor.resample_hyper(ch.state, prior, np.asarray(s.length_prior, np.float64),
+            pitman_yor.resample_hyper(ch.state, self._hyper_prior(), np.asarray(s.length_prior, np.float64),
                                       s.resample_length)
         ch.sweeps_done += 1
         ch.log_z.append(float(log_z))
         return float(log_z)
+
+    def _hyper_prior(self) -> np.ndarray:
+        """(a_d, b_d, a_theta, b_theta) per level: the same for every level except level 0's
+        strength with ``bigram_strength_prior``."""
+        s = self.settings
+        prior = np.tile(np.array([*s.discount_prior, *s.strength_prior], np.float64), (pitman_yor.N_LEVELS, 1))
+        if s.bigram_strength_prior is not None:
+            prior[0, 2:] = s.bigram_strength_prior
+        return prior
 
     # ------------------------------------------------------------------ results
     def lists(self) -> WordLists:

@@ -270,6 +270,11 @@ class SegmentationSettings(_Strict):
     discount_b: PosFloat = 1.0
     strength_shape: PosFloat = 10.0     # Gamma(shape, rate) prior of every level's strength theta
     strength_rate: PosFloat = 1.0       # (mean 10: see docs/segmentation.md, 'priors')
+    # Gamma(shape, rate) prior of the word bigram's theta alone (level 0; not in the paper); unset:
+    # strength_shape / strength_rate as every level. Tried against Experiment II's glue ('no hidari'
+    # -> 'nohidari'), with no effect (docs/segmentation.md, "A separate prior for the bigram's strength")
+    bigram_strength_shape: PosFloat | None = None
+    bigram_strength_rate: PosFloat = 1.0
     length_mean: PosFloat = 3.0         # Poisson mean of (units - 1) of a new word
     length_shape: PosFloat = 50.0       # Gamma(shape, rate) prior of that mean (mean 5, sd 0.7)
     length_rate: PosFloat = 10.0

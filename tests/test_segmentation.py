@@ -12,12 +12,14 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from rescam.config import ConfigError, load_config
 from rescam.lexicon import ffbs
 from rescam.lexicon import pitman_yor as py
 from rescam.lexicon.lattice import Lattice, LatticeError
 from rescam.lexicon.pitman_yor import BOS, EOS
 from rescam.lexicon.recognizer import SimulatedRecognizer, corpus_phonemes
 from rescam.lexicon.phonemes import JULIUS_PHONEMES, syllabify
+from rescam.lexicon.pipeline import settings_from_config
 from rescam.lexicon.recognition import syllable_label
 from rescam.lexicon.segmenter import Segmenter, SegmenterSettings
 from rescam.lexicon.segmenter_reference import ReferenceHPY, ReferenceSegmenter, reference_log_z
@@ -469,3 +471,28 @@ def test_bad_settings_name_the_field():
         SegmenterSettings(max_units=0)
     with pytest.raises(ValueError, match="max_paths"):
         SegmenterSettings(max_paths=0)
+    with pytest.raises(ValueError, match="bigram_strength_prior"):
+        SegmenterSettings(bigram_strength_prior=(0.0, 1.0))
+
+
+def test_bigram_strength_prior_sets_level_0_alone():
+    # Gamma(2000, 1) has mean 2000 and sd 45: a posterior over theta from 10 utterances' tables
+    # cannot move it far, and the other levels keep Gamma(10, 1) (mean 10), so theta_0 above 1000
+    # and the rest below 100 holds for any seed; with the prior on every level it would not.
+    lats = _phoneme_lattices(10)
+    s = SegmenterSettings(max_units=6, resample_hyper=True, bigram_strength_prior=(2000.0, 1.0))
+    seg = Segmenter(JULIUS_PHONEMES, s, n_chains=2, seed=4)
+    seg.set_corpus(lats)
+    seg.run(3)
+    for hyper in seg.hyperparameters():
+        assert hyper["strength"][0] > 1000
+        assert max(hyper["strength"][1:]) < 100
+    np.testing.assert_array_equal(seg._hyper_prior()[1:], np.tile([1.0, 1.0, 10.0, 1.0], (3, 1)))
+
+
+def test_bigram_strength_from_config():
+    cfg = load_config(None, {"segmentation.bigram_strength_shape": 1.0, "segmentation.bigram_strength_rate": 2.0})
+    assert settings_from_config(cfg).bigram_strength_prior == (1.0, 2.0)
+    assert settings_from_config(load_config()).bigram_strength_prior is None
+    with pytest.raises(ConfigError, match="bigram_strength_shape"):
+        load_config(None, {"segmentation.bigram_strength_shape": 0.0})
