@@ -10,9 +10,11 @@ segmenter's K draws.
 
 This script reruns one grid cell (same seeds, so the same row as the grid's), keeps what the
 last iteration held, and computes the final iteration both ways from the same Algorithm 1 run,
-so the two differ only in the final LM's corpus. Per trial it writes a JSON file with both
-finals' words and scores; ``--summarise DIR`` pairs them (issue 5's bar, McNemar's exact test,
-Wilcoxon on the object PAR) into ``DIR/summary.md``.
+so the two differ only in the final LM's corpus. Where the condition sets
+``iterative.final_unglue``, a third final, ``unglued``, pools the lists with their glued location
+words split (``rescam.inference.glue``). Per trial it writes a JSON file with the finals' words
+and scores; ``--summarise DIR`` pairs them (issue 5's bar, McNemar's exact test, Wilcoxon on the
+object PAR; selected against lists, and lists against unglued) into ``DIR/summary.md``.
 
 Run from the repository root (one trial: about the grid's time per trial plus one final)::
 
@@ -54,9 +56,13 @@ def scores(metrics: dict, true_words: list[str]) -> dict:
 
 def run_cell(config: str, condition: str, method: str, n_candidates: int, trial: int) -> dict:
     """Run Algorithm 1 on one cell with the selected list's final LM, then the final iteration
-    again with the K lists of iteration G pooled; both finals' :func:`scores`."""
+    again with the K lists of iteration G pooled; both finals' :func:`scores`. When the condition
+    sets ``iterative.final_unglue``, a third final, ``unglued``: the pooled lists with their glued
+    location words split (``rescam.inference.glue``)."""
     inp = cell_inputs(config, condition, method, n_candidates, trial)
-    cfg = inp.cfg.model_copy(update={"iterative": inp.cfg.iterative.model_copy(update={"final_lm": "selected"})})
+    unglue = inp.cfg.iterative.final_unglue
+    cfg = inp.cfg.model_copy(update={"iterative": inp.cfg.iterative.model_copy(
+        update={"final_lm": "selected", "final_unglue": 0})})
     G, last = cfg.iterative.iterations, {}
 
     def on_segmented(g, seg):
@@ -70,48 +76,59 @@ def run_cell(config: str, condition: str, method: str, n_candidates: int, trial:
     m = get_method(method)
     result = run_algorithm1(inp.scenes, cfg, m, seed=inp.seed, data_seed=inp.data_seed,
                             on_segmented=on_segmented, on_lists=on_lists)
-    sentences, loc, obj, K = pooled_corpus(last["fit"], last["ids"], last["vocabs"], last["lists"], m)
-    lm, words = update_lm(sentences, loc, cfg, m, obj)
     phon = phoneme_lattices(inp.scenes, cfg, seed=inp.data_seed)
-    final, _ = final_iteration(phon, inp.scenes.to_arrays(), inp.scenes, cfg, m, lm, words, sentences, K, inp.seed)
     true_words = [c.word for c in inp.spec.concepts]
-    return {"config": config, "condition": condition, "method": method, "candidates": n_candidates,
-            "trial": trial, "true_words": true_words, "seconds": result.seconds,
-            "selected": scores(result.final.metrics, true_words), "lists": scores(final.metrics, true_words)}
+    record = {"config": config, "condition": condition, "method": method, "candidates": n_candidates,
+              "trial": trial, "true_words": true_words, "seconds": result.seconds,
+              "selected": scores(result.final.metrics, true_words)}
+    for name, n in (("lists", 0), ("unglued", unglue))[:2 if unglue else 1]:
+        sentences, loc, obj, K = pooled_corpus(last["fit"], last["ids"], last["vocabs"], last["lists"], m,
+                                               unglue=n, partition=cfg.estimate.partition)
+        lm, words = update_lm(sentences, loc, cfg, m, obj)
+        final, _ = final_iteration(phon, inp.scenes.to_arrays(), inp.scenes, cfg, m, lm, words, sentences, K,
+                                   inp.seed)
+        record[name] = scores(final.metrics, true_words)
+    return record
 
 
 def summarise(directory: Path) -> str:
-    """A Markdown page pairing the two finals over every trial JSON in ``directory``, one section
-    per (config, method, J)."""
+    """A Markdown page pairing the finals over every trial JSON in ``directory``, one section per
+    (config, method, J): selected against lists, and lists against unglued where the runs have it."""
     runs = [json.loads(p.read_text()) for p in directory.glob("*.json")]
     if not runs:
         raise SystemExit(f"{directory}: no trial JSON files")
     groups: dict[str, list[dict]] = {}
     for r in sorted(runs, key=lambda r: (r["config"], r["method"], r["candidates"], r["trial"])):
         groups.setdefault(f"{Path(r['config']).stem}, {r['method']}, J = {r['candidates']}", []).append(r)
-    return "\n".join(f"## {name}\n\n{pair_table(group)}" for name, group in groups.items())
+    sections = []
+    for name, group in groups.items():
+        sections.append(f"## {name}\n\n{pair_table(group)}")
+        if all("unglued" in r for r in group):
+            sections.append(f"### {name}: lists against unglued\n\n{pair_table(group, ('lists', 'unglued'))}")
+    return "\n".join(sections)
 
 
-def pair_table(runs: list[dict]) -> str:
+def pair_table(runs: list[dict], finals: tuple[str, str] = FINALS) -> str:
     """Per trial the two finals' bar, location words and object PAR; then the paired counts."""
-    lines = ["| trial | the bar: selected / lists | location words: selected / lists | object PAR: selected / lists |",
+    fa, fb = finals
+    lines = [f"| trial | the bar: {fa} / {fb} | location words: {fa} / {fb} | object PAR: {fa} / {fb} |",
              "|---|---|---|---|"]
     for r in runs:
-        a, b = r["selected"], r["lists"]
+        a, b = r[fa], r[fb]
         lines.append(f"| {r['trial']} | {'yes' if a['bar'] else 'no'} / {'yes' if b['bar'] else 'no'} | "
                      f"{' '.join(a['location_words'])} / {' '.join(b['location_words'])} | "
                      f"{a['object_par'] or 0:.3f} / {b['object_par'] or 0:.3f} |")
-    bar = np.array([[r[f]["bar"] for f in FINALS] for r in runs])
-    par = np.array([[r[f]["object_par"] or 0.0 for f in FINALS] for r in runs])
+    bar = np.array([[r[f]["bar"] for f in finals] for r in runs])
+    par = np.array([[r[f]["object_par"] or 0.0 for f in finals] for r in runs])
     gain, lose = int(np.sum(~bar[:, 0] & bar[:, 1])), int(np.sum(bar[:, 0] & ~bar[:, 1]))
     p_bar = binomtest(gain, gain + lose).pvalue if gain + lose else 1.0
     diff = par[:, 1] - par[:, 0]
     p_par = wilcoxon(diff).pvalue if np.any(diff != 0) else 1.0
-    lines += ["", f"- Trials: {len(runs)}. The bar: selected {int(bar[:, 0].sum())}, lists {int(bar[:, 1].sum())} "
+    lines += ["", f"- Trials: {len(runs)}. The bar: {fa} {int(bar[:, 0].sum())}, {fb} {int(bar[:, 1].sum())} "
               f"({gain} gain, {lose} lose; McNemar's exact p = {p_bar:.3g}).",
-              f"- Mean object PAR: selected {par[:, 0].mean():.3f}, lists {par[:, 1].mean():.3f} (higher in "
+              f"- Mean object PAR: {fa} {par[:, 0].mean():.3f}, {fb} {par[:, 1].mean():.3f} (higher in "
               f"{int(np.sum(diff > 0))}, lower in {int(np.sum(diff < 0))}; Wilcoxon p = {p_par:.3g})."]
-    for f in FINALS:
+    for f in finals:
         exact = sum(r[f]["locations_exact"] for r in runs)
         lines.append(f"- {f}: every location word exact in {exact}; mean ARI "
                      f"{np.mean([r[f]['ari'] for r in runs]):.3f}, PAR {np.mean([r[f]['par'] for r in runs]):.3f}, "
@@ -146,8 +163,9 @@ def main(argv=None) -> None:
         record = run_cell(args.config, args.condition, args.method, args.candidates, trial)
         path.write_text(json.dumps(record, indent=1))
         a, b = record["selected"], record["lists"]
-        print(f"trial {trial}: bar {a['bar']} -> {b['bar']}; object PAR {a['object_par']:.3f} -> "
-              f"{b['object_par']:.3f}; {' '.join(b['location_words'])}", flush=True)
+        c = record.get("unglued", b)
+        print(f"trial {trial}: bar {a['bar']} -> {b['bar']} -> {c['bar']}; object PAR {a['object_par']:.3f} -> "
+              f"{b['object_par']:.3f} -> {c['object_par']:.3f}; {' '.join(c['location_words'])}", flush=True)
 
 
 if __name__ == "__main__":

@@ -44,8 +44,9 @@ from rescam.lexicon.recognition import (Lexicon, build_lexicon, recognition_kwar
 from rescam.scenes.schema import SceneSet
 
 from .consensus import consensus_scores, select_by_consensus
-from .estimate import point_estimate
+from .estimate import PARTITION_ESTIMATORS, point_estimate
 from .fit import Fit, draws, fit
+from .glue import split_glued
 from .mutual_information import (SELECTIONS, location_word_ids, mutual_information, object_mutual_information,
                                  object_plugin_mutual_information, plugin_mutual_information, type_mutual_information)
 
@@ -327,20 +328,30 @@ def update_lm(sentences, location_words, cfg: RescamConfig, method: Method, obje
     return lm_from_config(cfg.recognition, sentences, vocab=vocab, word_to_class=classes), lexicon_words
 
 
-def pooled_corpus(result: Fit, ids: np.ndarray, vocabs, word_lists, method: Method):
+def pooled_corpus(result: Fit, ids: np.ndarray, vocabs, word_lists, method: Method, chosen=None,
+                  unglue: int = 0, partition: str = "vi"):
     """``iterative.final_lm = "lists"``: the K lists of the last iteration as one corpus for the
     final LM, each list with its own location (and object) words: ``(sentences, location words,
     object words, K)`` of K x N scenes.  Not in the paper, whose final LM is the selected list's alone
     (Fig. 4C): pooling reads the K chains of the segmenter as K draws of one posterior and gives
     the final recognition their average LM, so a word form that only some lists hold stays in the
-    lexicon and the LM weighs it by how many hold it."""
+    lexicon and the LM weighs it by how many hold it.
+
+    ``chosen``: the indices of the lists to pool (default all; ``[k]`` is the selected list's
+    corpus).  ``unglue`` > 0 (``iterative.final_unglue``): each list's glued location words split
+    first (:func:`rescam.inference.glue.split_glued`, concepts from its ``partition`` estimate)."""
     sentences, loc, obj = [], [], ([] if method.objects else None)
-    for k, lst in enumerate(word_lists):
-        sentences += [list(u) for u in lst]
-        loc += scene_location_words(result, k, ids, vocabs[k])
+    chosen = range(len(word_lists)) if chosen is None else chosen
+    for k in chosen:
+        lst, words = [list(u) for u in word_lists[k]], scene_location_words(result, k, ids, vocabs[k])
+        if unglue:
+            C = draws(result, k)[0]["C"].astype(np.int64)
+            lst, words, _ = split_glued(lst, words, PARTITION_ESTIMATORS[partition](C)[1], unglue)
+        sentences += lst
+        loc += words
         if method.objects:
             obj += scene_location_words(result, k, ids, vocabs[k], "z_O")
-    return sentences, loc, obj, len(word_lists)
+    return sentences, loc, obj, len(chosen)
 
 
 # --------------------------------------------------------------------------------- the loop
@@ -417,8 +428,11 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
             loc_words = scene_location_words(result, k, ids, vocabs[k])
             obj_words = scene_location_words(result, k, ids, vocabs[k], "z_O") if method.objects else None
             sentences, lm_loc, lm_obj, n_pooled = lists.words[k], loc_words, obj_words, 1
-            if g == G and cfg.iterative.final_lm == "lists":   # the last LM serves the final only
-                sentences, lm_loc, lm_obj, n_pooled = pooled_corpus(result, ids, vocabs, lists.words, method)
+            it = cfg.iterative
+            if g == G and (it.final_lm == "lists" or it.final_unglue):   # the last LM serves the final only
+                sentences, lm_loc, lm_obj, n_pooled = pooled_corpus(
+                    result, ids, vocabs, lists.words, method, None if it.final_lm == "lists" else [k],
+                    it.final_unglue, cfg.estimate.partition)
             lm, lexicon_words = update_lm(sentences, lm_loc, cfg, method, lm_obj)
             record = _iteration_record(g, result, scores, k, vocabs[k], lists, loc_words, obj_words, arrays, cfg,
                                        timer.take(), agreement)

@@ -330,6 +330,11 @@ class IterativeSettings(_Strict):
     # or "lists", all K lists of iteration G pooled, each with its own location and object words
     # (rescam.inference.iterative.pooled_corpus; not in the paper)
     final_lm: Literal["selected", "lists"] = "selected"
+    # the final LM's corpus with each glued location word split ('no' + 'hidari' for 'nohidari'),
+    # where the rest ('hidari') is a location word of the same concept and the affix ('no') stands
+    # alone in at least this many utterances of each of two concepts (rescam.inference.glue; not in
+    # the paper); 0: off
+    final_unglue: Annotated[int, Field(ge=0)] = 0
 
 
 class RescamConfig(_Strict):

@@ -34,6 +34,27 @@ def test_the_selected_final_is_the_grid_row_and_the_pooled_one_is_final_lm_lists
     assert record["true_words"] == [c["word"] for c in data["language"]["concepts"]]
 
 
+def test_the_unglued_final_is_the_row_of_final_unglue(tmp_path):
+    """With iterative.final_unglue in the condition, the script's third final ("unglued") is the
+    row of the cell run with final_lm = "lists" and that final_unglue, and its "selected" final is
+    still the grid's row (the run itself is the paper's final)."""
+    from rescam.grid import experiment_from_dict, experiment_to_toml
+    from rescam.trial import run_trial
+
+    config, data = tiny_experiment2_config(tmp_path)
+    data["rescam"]["iterative"]["final_unglue"] = 1
+    config.write_text(experiment_to_toml(experiment_from_dict(data)))
+    record = final_lm.run_cell(str(config), "", "rescam+o", 3, 0)
+    base, lang, per = data["experiment"]["base_seed"], data["language"], data["experiment"]["per_concept"]
+    data["rescam"]["iterative"].update(final_lm="lists")
+    unglued = run_trial("rescam+o", 3, 0, base, data["rescam"], lang, per)
+    data["rescam"]["iterative"].update(final_lm="selected", final_unglue=0)
+    selected = run_trial("rescam+o", 3, 0, base, data["rescam"], lang, per)
+    for key in ("location_words", "object_words", "object_par", "ari", "reference_accuracy"):
+        assert record["unglued"][key] == unglued[key]
+        assert record["selected"][key] == selected[key]
+
+
 def _record(trial, bar_a, bar_b, par_a, par_b):
     row = lambda bar, par: {"bar": bar, "object_par": par, "locations_exact": bar, "location_words": ["mae"],
                             "ari": 0.9, "par": 0.8, "reference_accuracy": 0.95}
@@ -50,6 +71,17 @@ def test_summarise_pairs_the_two_finals(tmp_path):
         (tmp_path / f"t{t}.json").write_text(json.dumps(_record(t, *case)))
     page = final_lm.summarise(tmp_path)
     assert "The bar: selected 1, lists 4 (3 gain, 0 lose; McNemar's exact p = 0.25)" in page
+    assert "lists against unglued" not in page
     assert "higher in 3, lower in 1" in page
     with pytest.raises(SystemExit, match="no trial JSON"):
         final_lm.summarise(tmp_path / "empty")
+
+
+def test_summarise_pairs_lists_with_unglued_where_every_run_has_it(tmp_path):
+    for t, (a, b) in enumerate([(False, True), (False, True), (True, True)]):
+        rec = _record(t, True, a, 0.9, 0.9)
+        rec["unglued"] = {**rec["lists"], "bar": b, "locations_exact": b}
+        (tmp_path / f"t{t}.json").write_text(json.dumps(rec))
+    page = final_lm.summarise(tmp_path)
+    assert "lists against unglued" in page
+    assert "The bar: lists 1, unglued 3 (2 gain, 0 lose; McNemar's exact p = 0.5)" in page

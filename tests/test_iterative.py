@@ -336,6 +336,39 @@ def test_final_lm_lists_pools_every_list_of_the_last_iteration(cfg):
     assert selected_words == default.final_words
 
 
+def test_final_unglue_with_the_selected_list_splits_that_lists_corpus(cfg):
+    """iterative.final_unglue with final_lm = "selected": the final LM's corpus is the selected
+    list's with its glued location words split (pooled_corpus of [k], concepts from the partition
+    estimate of its draws), and the run's final is final_iteration of that corpus."""
+    from rescam.inference.estimate import PARTITION_ESTIMATORS
+    from rescam.inference.fit import draws
+    from rescam.inference.glue import split_glued
+    from rescam.inference.iterative import final_iteration, pooled_corpus, scene_location_words
+    from rescam.lexicon.pipeline import phoneme_lattices
+
+    data = simulate_experiment2(2, seed=5, per_concept=4)
+    method = get_method("rescam+o")
+    unglue_cfg = cfg.model_copy(update={"iterative": cfg.iterative.model_copy(update={"final_unglue": 1})})
+    last = {}
+
+    def on_segmented(g, seg):
+        last["lists"] = seg.lists().words
+
+    def on_lists(g, fit, ids, vocabs, scores, k):
+        last.update(fit=fit, ids=ids, vocabs=vocabs, k=k)
+
+    run = run_algorithm1(data, unglue_cfg, method, seed=3, on_segmented=on_segmented, on_lists=on_lists)
+    fit, ids, vocabs, k = last["fit"], last["ids"], last["vocabs"], last["k"]
+    sentences, loc, obj, n = pooled_corpus(fit, ids, vocabs, last["lists"], method, [k], 1)
+    partition = PARTITION_ESTIMATORS["vi"](draws(fit, k)[0]["C"].astype(np.int64))[1]
+    expected = split_glued(last["lists"][k], scene_location_words(fit, k, ids, vocabs[k]), partition, 1)
+    assert n == 1 and (sentences, loc) == expected[:2]
+    lm, lexicon = update_lm(sentences, loc, unglue_cfg, method, obj)
+    phon = phoneme_lattices(data, unglue_cfg, seed=3)
+    _, words = final_iteration(phon, data.to_arrays(), data, unglue_cfg, method, lm, lexicon, sentences, n, 3)
+    assert words == run.final_words
+
+
 def test_final_variants_of_k_copies_of_a_list_are_that_lists():
     """The channel's thresholds scale with the lists pooled, so pooling changes which words get
     variants only through what the lists say, not through how many lists there are."""
