@@ -457,5 +457,5 @@ def config_to_toml(cfg: RescamConfig) -> str:
             if isinstance(v, dict):
                 emit(f"{prefix}.{k}" if prefix else k, v)
 
-    emit("", cfg.model_dump())
+    emit("", cfg.model_dump(exclude_none=True))      # None: unset, the default
     return "\n".join(lines)

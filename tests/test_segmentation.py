@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from rescam.config import ConfigError, load_config
+from rescam.config import ConfigError, config_to_toml, load_config
 from rescam.lexicon import ffbs
 from rescam.lexicon import pitman_yor as py
 from rescam.lexicon.lattice import Lattice, LatticeError
@@ -490,9 +490,13 @@ def test_bigram_strength_prior_sets_level_0_alone():
     np.testing.assert_array_equal(seg._hyper_prior()[1:], np.tile([1.0, 1.0, 10.0, 1.0], (3, 1)))
 
 
-def test_bigram_strength_from_config():
+def test_bigram_strength_from_config(tmp_path):
     cfg = load_config(None, {"segmentation.bigram_strength_shape": 1.0, "segmentation.bigram_strength_rate": 2.0})
     assert settings_from_config(cfg).bigram_strength_prior == (1.0, 2.0)
     assert settings_from_config(load_config()).bigram_strength_prior is None
+    for c in (cfg, load_config()):      # unset (None) is left out of the TOML, which has no null
+        path = tmp_path / "c.toml"
+        path.write_text(config_to_toml(c))
+        assert load_config(path) == c
     with pytest.raises(ConfigError, match="bigram_strength_shape"):
         load_config(None, {"segmentation.bigram_strength_shape": 0.0})
