@@ -81,7 +81,8 @@ def run_cell(config: str, condition: str, method: str, n_candidates: int, trial:
     record = {"config": config, "condition": condition, "method": method, "candidates": n_candidates,
               "trial": trial, "true_words": true_words, "seconds": result.seconds,
               "selected": scores(result.final.metrics, true_words)}
-    for name, n in (("lists", 0), ("unglued", unglue))[:2 if unglue else 1]:
+    finals = {"lists": 0, **({"unglued": unglue} if unglue else {})}    # name -> final_unglue
+    for name, n in finals.items():
         sentences, loc, obj, K = pooled_corpus(last["fit"], last["ids"], last["vocabs"], last["lists"], m,
                                                unglue=n, partition=cfg.estimate.partition)
         lm, words = update_lm(sentences, loc, cfg, m, obj)

@@ -83,10 +83,11 @@ def glued_splits(location_words, partition, sentences, min_utterances: int = 3) 
     return {w: parts for w, (parts, _) in _glued(location_words, partition, sentences, min_utterances).items()}
 
 
-def _expand(w: str, splits: dict, depth: int = 0) -> list[str]:
-    if w not in splits or depth > 8:        # depth: a cycle is impossible (parts are shorter)
+def _expand(w: str, found: dict) -> list[str]:
+    """``w`` in its smallest parts; ends, as every part is shorter than the word it splits."""
+    if w not in found:
         return [w]
-    return [x for part in splits[w][0] for x in _expand(part, splits, depth + 1)]
+    return [x for part in found[w][0] for x in _expand(part, found)]
 
 
 def split_glued(sentences, location_words, partition, min_utterances: int = 3):
