@@ -317,9 +317,12 @@ def _check_stored(out: Path, exp: ExperimentConfig, force: bool) -> None:
 
 
 def _unset(full: dict, raw: dict, prefix: str) -> list[str]:
-    """``key = value`` for each (dotted) key of ``full`` that the raw table ``raw`` does not have."""
+    """``key = value`` for each (dotted) key of ``full`` that the raw table ``raw`` does not have
+    (except the unset ones, None)."""
     out = []
     for k, v in full.items():
+        if v is None:           # unset: TOML has no null, so a file never holds it
+            continue
         if k not in raw:
             out.append(f"{prefix}{k} = {json.dumps(v)}")
         elif isinstance(v, dict) and isinstance(raw[k], dict):
