@@ -295,6 +295,20 @@ def test_on_segmented_sees_the_state_of_each_iterations_lists_and_changes_nothin
     assert run.final_words == rescam_run.final_words
 
 
+def _run_keeping_the_last_lists(data, cfg, method):
+    """Algorithm 1 (seed 3) and what the hooks saw at iteration G: the K lists, their fit, padded ids,
+    vocabularies and the selected index."""
+    last = {}
+
+    def on_segmented(g, seg):
+        last["lists"] = seg.lists().words
+
+    def on_lists(g, fit, ids, vocabs, scores, k):
+        last.update(fit=fit, ids=ids, vocabs=vocabs, k=k)
+
+    return run_algorithm1(data, cfg, method, seed=3, on_segmented=on_segmented, on_lists=on_lists), last
+
+
 def test_final_lm_lists_pools_every_list_of_the_last_iteration(cfg):
     """iterative.final_lm = "lists": the final recognition's LM is built from all K lists of
     iteration G, each with its own location and object words (pooled_corpus), and the final
@@ -306,15 +320,7 @@ def test_final_lm_lists_pools_every_list_of_the_last_iteration(cfg):
     data = simulate_experiment2(2, seed=5, per_concept=4)
     method = get_method("rescam+o")
     pooled_cfg = cfg.model_copy(update={"iterative": cfg.iterative.model_copy(update={"final_lm": "lists"})})
-    last = {}
-
-    def on_segmented(g, seg):
-        last["lists"] = seg.lists().words
-
-    def on_lists(g, fit, ids, vocabs, scores, k):
-        last.update(fit=fit, ids=ids, vocabs=vocabs, k=k)
-
-    run = run_algorithm1(data, pooled_cfg, method, seed=3, on_segmented=on_segmented, on_lists=on_lists)
+    run, last = _run_keeping_the_last_lists(data, pooled_cfg, method)
     corpus = pooled_corpus(last["fit"], last["ids"], last["vocabs"], last["lists"], method)
     sentences, loc, obj, n = corpus
     K, N = len(last["lists"]), len(data.scenes)
@@ -349,15 +355,7 @@ def test_final_unglue_with_the_selected_list_splits_that_lists_corpus(cfg):
     data = simulate_experiment2(2, seed=5, per_concept=4)
     method = get_method("rescam+o")
     unglue_cfg = cfg.model_copy(update={"iterative": cfg.iterative.model_copy(update={"final_unglue": 1})})
-    last = {}
-
-    def on_segmented(g, seg):
-        last["lists"] = seg.lists().words
-
-    def on_lists(g, fit, ids, vocabs, scores, k):
-        last.update(fit=fit, ids=ids, vocabs=vocabs, k=k)
-
-    run = run_algorithm1(data, unglue_cfg, method, seed=3, on_segmented=on_segmented, on_lists=on_lists)
+    run, last = _run_keeping_the_last_lists(data, unglue_cfg, method)
     fit, ids, vocabs, k = last["fit"], last["ids"], last["vocabs"], last["k"]
     sentences, loc, obj, n = pooled_corpus(fit, ids, vocabs, last["lists"], method, [k], 1)
     partition = PARTITION_ESTIMATORS["vi"](draws(fit, k)[0]["C"].astype(np.int64))[1]
