@@ -12,13 +12,13 @@ concept s is ``a + v`` (or ``v + a``) where
 
 - ``v`` is another location word of the same concept s, and
 - ``a`` stands alone as a word of the list in at least ``min_utterances`` utterances of each of
-  at least two concepts: it is a concept-independent word (the w^F of eq. 21), like 'no' or
+  at least two concepts: it is a concept-independent word (drawn from psi in eq. 21), like 'no' or
   'yori', not a piece of one location word ('hida' of 'hida ri', which the 'hidari' scenes say).
 
 A long object word is never split: it is no scene's location word. :func:`split_glued` rewrites
 every token of such a ``w`` in the list as its parts, and each scene's location word ``w`` as
 ``v``, for the final LM's corpus (``iterative.final_unglue``;
-``rescam.inference.iterative.final_corpus``). Label-free: concepts are the blocks of the
+``rescam.inference.iterative.pooled_corpus``). Label-free: concepts are the blocks of the
 partition point estimate, not sampled labels.
 
     >>> sentences = [["tsukue", "nohidari"], ["terebi", "yori", "hidari"], ["no", "hidari"],
