@@ -82,12 +82,12 @@ def run_cell(config: str, condition: str, method: str, n_candidates: int, trial:
               "trial": trial, "true_words": true_words, "seconds": result.seconds,
               "selected": scores(result.final.metrics, true_words)}
     finals = {"lists": 0, **({"unglued": unglue} if unglue else {})}    # name -> final_unglue
+    arrays = inp.scenes.to_arrays()
     for name, n in finals.items():
         sentences, loc, obj, K = pooled_corpus(last["fit"], last["ids"], last["vocabs"], last["lists"], m,
                                                unglue=n, partition=cfg.estimate.partition)
         lm, words = update_lm(sentences, loc, cfg, m, obj)
-        final, _ = final_iteration(phon, inp.scenes.to_arrays(), inp.scenes, cfg, m, lm, words, sentences, K,
-                                   inp.seed)
+        final, _ = final_iteration(phon, arrays, inp.scenes, cfg, m, lm, words, sentences, K, inp.seed)
         record[name] = scores(final.metrics, true_words)
     return record
 
