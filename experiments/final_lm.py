@@ -42,6 +42,7 @@ from rescam.lexicon.pipeline import phoneme_lattices
 
 OUT_DIR = Path("experiments/results/final_lm")
 FINALS = ("selected", "lists")
+LATER_FINALS = ("unglued", "pooled", "objects")     # final_settings' names, in order
 KEYS = ("location_words", "object_words", "object_par", "ari", "par", "reference_accuracy", "n_concepts")
 
 
@@ -54,15 +55,31 @@ def scores(metrics: dict, true_words: list[str]) -> dict:
     return row
 
 
+def final_settings(it) -> dict[str, tuple[int, str, int]]:
+    """The pooled finals a condition's ``[iterative]`` asks for: name -> (``final_unglue``,
+    ``final_unglue_scope``, ``final_object_words``). Always "lists"; "unglued" (each list's own
+    free words) with ``final_unglue``; "pooled" (free words of any list) with scope "lists"; and
+    "objects" (the condition's own settings) with ``final_object_words``. Each adds to the one
+    before it, so consecutive finals pair to show what each step changes."""
+    finals = {"lists": (0, "list", 0)}
+    if it.final_unglue:
+        finals["unglued"] = (it.final_unglue, "list", 0)
+    if it.final_unglue and it.final_unglue_scope == "lists":
+        finals["pooled"] = (it.final_unglue, "lists", 0)
+    if it.final_object_words:
+        finals["objects"] = (it.final_unglue, it.final_unglue_scope, it.final_object_words)
+    return finals
+
+
 def run_cell(config: str, condition: str, method: str, n_candidates: int, trial: int) -> dict:
     """Run Algorithm 1 on one cell with the selected list's final LM, then the final iteration
     again with the K lists of iteration G pooled; both finals' :func:`scores`. When the condition
     sets ``iterative.final_unglue``, a third final, ``unglued``: the pooled lists with their glued
     location words split (``rescam.inference.glue``)."""
     inp = cell_inputs(config, condition, method, n_candidates, trial)
-    unglue = inp.cfg.iterative.final_unglue
+    finals = final_settings(inp.cfg.iterative)
     cfg = inp.cfg.model_copy(update={"iterative": inp.cfg.iterative.model_copy(
-        update={"final_lm": "selected", "final_unglue": 0})})
+        update={"final_lm": "selected", "final_unglue": 0, "final_object_words": 0})})
     G, last = cfg.iterative.iterations, {}
 
     def on_segmented(g, seg):
@@ -81,11 +98,11 @@ def run_cell(config: str, condition: str, method: str, n_candidates: int, trial:
     record = {"config": config, "condition": condition, "method": method, "candidates": n_candidates,
               "trial": trial, "true_words": true_words, "seconds": result.seconds,
               "selected": scores(result.final.metrics, true_words)}
-    finals = {"lists": 0, **({"unglued": unglue} if unglue else {})}    # name -> final_unglue
     arrays = inp.scenes.to_arrays()
-    for name, n in finals.items():
+    for name, (n, scope, objects) in finals.items():
         sentences, loc, obj, K = pooled_corpus(last["fit"], last["ids"], last["vocabs"], last["lists"], m,
-                                               unglue=n, partition=cfg.estimate.partition)
+                                               unglue=n, partition=cfg.estimate.partition, scope=scope,
+                                               objects=objects)
         lm, words = update_lm(sentences, loc, cfg, m, obj)
         final, _ = final_iteration(phon, arrays, inp.scenes, cfg, m, lm, words, sentences, K, inp.seed)
         record[name] = scores(final.metrics, true_words)
@@ -104,8 +121,9 @@ def summarise(directory: Path) -> str:
     sections = []
     for name, group in groups.items():
         sections.append(f"## {name}\n\n{pair_table(group)}")
-        if all("unglued" in r for r in group):
-            sections.append(f"### {name}: lists against unglued\n\n{pair_table(group, ('lists', 'unglued'))}")
+        names = [f for f in FINALS + LATER_FINALS if all(f in r for r in group)]
+        for fa, fb in zip(names[1:], names[2:]):
+            sections.append(f"### {name}: {fa} against {fb}\n\n{pair_table(group, (fa, fb))}")
     return "\n".join(sections)
 
 
@@ -164,7 +182,7 @@ def main(argv=None) -> None:
         record = run_cell(args.config, args.condition, args.method, args.candidates, trial)
         path.write_text(json.dumps(record, indent=1))
         a, b = record["selected"], record["lists"]
-        c = record.get("unglued", b)
+        c = record[[f for f in ("lists",) + LATER_FINALS if f in record][-1]]
         print(f"trial {trial}: bar {a['bar']} -> {b['bar']} -> {c['bar']}; object PAR {a['object_par']:.3f} -> "
               f"{b['object_par']:.3f} -> {c['object_par']:.3f}; {' '.join(c['location_words'])}", flush=True)
 

@@ -46,7 +46,7 @@ from rescam.scenes.schema import SceneSet
 from .consensus import consensus_scores, select_by_consensus
 from .estimate import PARTITION_ESTIMATORS, point_estimate
 from .fit import Fit, draws, fit
-from .glue import split_glued
+from .glue import free_words, merge_split, split_glued
 from .mutual_information import (SELECTIONS, location_word_ids, mutual_information, object_mutual_information,
                                  object_plugin_mutual_information, plugin_mutual_information, type_mutual_information)
 
@@ -329,7 +329,7 @@ def update_lm(sentences, location_words, cfg: RescamConfig, method: Method, obje
 
 
 def pooled_corpus(result: Fit, ids: np.ndarray, vocabs, word_lists, method: Method, chosen=None,
-                  unglue: int = 0, partition: str = "vi"):
+                  unglue: int = 0, partition: str = "vi", scope: str = "list", objects: int = 0):
     """``iterative.final_lm = "lists"``: the K lists of the last iteration as one corpus for the
     final LM, each list with its own location (and object) words: ``(sentences, location words,
     object words, K)`` of K x N scenes.  Not in the paper, whose final LM is the selected list's alone
@@ -339,19 +339,52 @@ def pooled_corpus(result: Fit, ids: np.ndarray, vocabs, word_lists, method: Meth
 
     ``chosen``: the indices of the lists to pool (default all; ``[k]`` is the selected list's
     corpus).  ``unglue`` > 0 (``iterative.final_unglue``): each list's glued location words split
-    first (:func:`rescam.inference.glue.split_glued`, concepts from its ``partition`` estimate)."""
-    sentences, loc, obj = [], [], ([] if method.objects else None)
-    chosen = range(len(word_lists)) if chosen is None else chosen
+    first (:func:`rescam.inference.glue.split_glued`, concepts from its ``partition`` estimate), with
+    the free words of each list or, ``scope = "lists"``, of any chosen list.  ``objects`` > 0
+    (``iterative.final_object_words``, ReSCAM+O): then each list's object words cut in two joined
+    and glued ones split, by the categories of C^O (:func:`rescam.inference.glue.merge_split`)."""
+    chosen = list(range(len(word_lists)) if chosen is None else chosen)
+    items = []
     for k in chosen:
-        lst, words = [list(u) for u in word_lists[k]], scene_location_words(result, k, ids, vocabs[k])
-        if unglue:
-            C = draws(result, k)[0]["C"].astype(np.int64)
-            lst, words, _ = split_glued(lst, words, PARTITION_ESTIMATORS[partition](C)[1], unglue)
-        sentences += lst
-        loc += words
+        s = draws(result, k)[0]
+        item = {"sentences": [list(u) for u in word_lists[k]], "loc": scene_location_words(result, k, ids, vocabs[k]),
+                "concepts": PARTITION_ESTIMATORS[partition](s["C"].astype(np.int64))[1]}
         if method.objects:
-            obj += scene_location_words(result, k, ids, vocabs[k], "z_O")
+            item["obj"] = scene_location_words(result, k, ids, vocabs[k], "z_O")
+            item["categories"] = PARTITION_ESTIMATORS[partition](s["C_O"].astype(np.int64))[1]
+        items.append(item)
+    if unglue:
+        _unglue_items(items, "loc", "concepts", unglue, scope)
+    if objects and method.objects:
+        _join_objects(items, objects, scope)
+    sentences = [u for it in items for u in it["sentences"]]
+    loc = [w for it in items for w in it["loc"]]
+    obj = [w for it in items for w in it["obj"]] if method.objects else None
     return sentences, loc, obj, len(chosen)
+
+
+def _pooled_free(items, key: str, m: int, scope: str):
+    """The free words (``rescam.inference.glue.free_words``) of every list, or None per list."""
+    if scope != "lists":
+        return None, 0
+    return set().union(*(free_words(it["sentences"], it[key], m) for it in items)), m
+
+
+def _unglue_items(items, words: str, blocks: str, m: int, scope: str) -> None:
+    """Each item's glued ``words`` split by its ``blocks`` (:func:`split_glued`), in place."""
+    free, min_count = _pooled_free(items, blocks, m, scope)
+    for it in items:
+        it["sentences"], it[words], _ = split_glued(it["sentences"], it[words], it[blocks], m, free, min_count)
+
+
+def _join_objects(items, m: int, scope: str) -> None:
+    """Each item's object words cut in two joined, then glued ones split (by categories), in place."""
+    free, _ = _pooled_free(items, "categories", m, scope)
+    for it in items:
+        it["sentences"], it["obj"], _ = merge_split(it["sentences"], it["obj"], it["categories"], m, free,
+                                                    exclude=set(it["loc"]))
+        # a stray rest said once is no object word ('rii' of 'rii Nno'): min_count m in any scope
+        it["sentences"], it["obj"], _ = split_glued(it["sentences"], it["obj"], it["categories"], m, free, m)
 
 
 # --------------------------------------------------------------------------------- the loop
@@ -429,10 +462,11 @@ def run_algorithm1(scene_set: SceneSet, cfg: RescamConfig, method: str | Method 
             obj_words = scene_location_words(result, k, ids, vocabs[k], "z_O") if method.objects else None
             sentences, lm_loc, lm_obj, n_pooled = lists.words[k], loc_words, obj_words, 1
             it = cfg.iterative
-            if g == G and (it.final_lm == "lists" or it.final_unglue):   # the last LM serves the final only
+            if g == G and (it.final_lm == "lists" or it.final_unglue or it.final_object_words):
+                # the last LM serves the final only
                 sentences, lm_loc, lm_obj, n_pooled = pooled_corpus(
                     result, ids, vocabs, lists.words, method, None if it.final_lm == "lists" else [k],
-                    it.final_unglue, cfg.estimate.partition)
+                    it.final_unglue, cfg.estimate.partition, it.final_unglue_scope, it.final_object_words)
             lm, lexicon_words = update_lm(sentences, lm_loc, cfg, method, lm_obj)
             record = _iteration_record(g, result, scores, k, vocabs[k], lists, loc_words, obj_words, arrays, cfg,
                                        timer.take(), agreement)

@@ -335,6 +335,14 @@ class IterativeSettings(_Strict):
     # alone in at least this many utterances of each of two concepts (rescam.inference.glue; not in
     # the paper); 0: off
     final_unglue: Annotated[int, Field(ge=0)] = 0
+    # where final_unglue counts the words that stand alone: "list", in each list by itself, or
+    # "lists", in any of the K lists of the corpus; with "lists" the rest must also be the location
+    # word of at least final_unglue scenes of the concept (rescam.inference.glue.split_glued)
+    final_unglue_scope: Literal["list", "lists"] = "list"
+    # > 0: the final LM's corpus with each list's object words cut in two joined ('paso koN' ->
+    # 'pasokoN') and object words glued to a free word split ('tsukueno'), by the categories of C^O,
+    # this many utterances (rescam.inference.glue.merge_split; not in the paper); 0: off
+    final_object_words: Annotated[int, Field(ge=0)] = 0
 
 
 class RescamConfig(_Strict):

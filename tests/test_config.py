@@ -93,6 +93,12 @@ def test_errors_name_the_key(tmp_path):
     with pytest.raises(ConfigError, match=r"iterative\.selection"):
         load_config(bad)
     assert load_config().iterative.selection == "eq16"           # the paper's criterion by default
+    bad.write_text("[iterative]\nfinal_unglue_scope = 'all'\n")
+    with pytest.raises(ConfigError, match=r"iterative\.final_unglue_scope"):
+        load_config(bad)
+    bad.write_text("[iterative]\nfinal_object_words = -1\n")
+    with pytest.raises(ConfigError, match=r"iterative\.final_object_words"):
+        load_config(bad)
 
 
 def test_swapping_kappa_prior_family_changes_the_fit_without_code():

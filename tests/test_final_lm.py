@@ -34,25 +34,40 @@ def test_the_selected_final_is_the_grid_row_and_the_pooled_one_is_final_lm_lists
     assert record["true_words"] == [c["word"] for c in data["language"]["concepts"]]
 
 
-def test_the_unglued_final_is_the_row_of_final_unglue(tmp_path):
-    """With iterative.final_unglue in the condition, the script's third final ("unglued") is the
-    row of the cell run with final_lm = "lists" and that final_unglue, and its "selected" final is
-    still the grid's row (the run itself is the paper's final)."""
+def test_the_last_final_is_the_row_of_the_conditions_final_settings(tmp_path):
+    """With iterative.final_unglue, final_unglue_scope = "lists" and final_object_words in the
+    condition, the script computes the finals "unglued", "pooled" and "objects" too; the last is
+    the row of the cell run with final_lm = "lists" and those settings, and its "selected" final
+    is still the grid's row (the run itself is the paper's final)."""
     from rescam.grid import experiment_from_dict, experiment_to_toml
     from rescam.trial import run_trial
 
     config, data = tiny_experiment2_config(tmp_path)
-    data["rescam"]["iterative"]["final_unglue"] = 1
+    data["rescam"]["iterative"].update(final_unglue=1, final_unglue_scope="lists", final_object_words=1)
     config.write_text(experiment_to_toml(experiment_from_dict(data)))
     record = final_lm.run_cell(str(config), "", "rescam+o", 3, 0)
+    assert {"selected", "lists", "unglued", "pooled", "objects"} <= set(record)
     base, lang, per = data["experiment"]["base_seed"], data["language"], data["experiment"]["per_concept"]
     data["rescam"]["iterative"].update(final_lm="lists")
-    unglued = run_trial("rescam+o", 3, 0, base, data["rescam"], lang, per)
-    data["rescam"]["iterative"].update(final_lm="selected", final_unglue=0)
+    objects = run_trial("rescam+o", 3, 0, base, data["rescam"], lang, per)
+    data["rescam"]["iterative"].update(final_lm="selected", final_unglue=0, final_object_words=0)
     selected = run_trial("rescam+o", 3, 0, base, data["rescam"], lang, per)
     for key in ("location_words", "object_words", "object_par", "ari", "reference_accuracy"):
-        assert record["unglued"][key] == unglued[key]
+        assert record["objects"][key] == objects[key]
         assert record["selected"][key] == selected[key]
+
+
+def test_final_settings_add_one_step_at_a_time():
+    from rescam.config import IterativeSettings
+
+    assert final_lm.final_settings(IterativeSettings()) == {"lists": (0, "list", 0)}
+    assert final_lm.final_settings(IterativeSettings(final_unglue=3)) == {"lists": (0, "list", 0),
+                                                                          "unglued": (3, "list", 0)}
+    full = IterativeSettings(final_unglue=3, final_unglue_scope="lists", final_object_words=2)
+    assert final_lm.final_settings(full) == {"lists": (0, "list", 0), "unglued": (3, "list", 0),
+                                             "pooled": (3, "lists", 0), "objects": (3, "lists", 2)}
+    # object words alone: the location words stay as the lists have them
+    assert final_lm.final_settings(IterativeSettings(final_object_words=2))["objects"] == (0, "list", 2)
 
 
 def _record(trial, bar_a, bar_b, par_a, par_b):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from rescam.inference.glue import glued_splits, split_glued
+from rescam.inference.glue import free_words, glued_splits, merge_split, split_glued
 
 # Experiment II's shape: 'OBJ no LOC' / 'OBJ yori LOC'; the 'no' scenes of concept 0 glue 'no'
 # onto 'hidari', its 'yori' scenes do not; concept 1 ('mae') keeps 'no' apart.
@@ -67,3 +67,74 @@ def test_suffixes_and_nested_glue():
 def test_lengths_must_agree():
     with pytest.raises(ValueError, match="location_words, partition, sentences"):
         glued_splits(LOCATION, CONCEPTS[:-1], SENTENCES)
+
+
+def test_free_words_of_another_list_split_this_one():
+    # this list never says 'no' alone, so by itself it has no reason to split 'nomae'; another
+    # list of the same corpus does ('no' alone in two concepts): iterative.final_unglue_scope = "lists"
+    sentences = [["terebi", "nomae"], ["tsukue", "nomae"], ["pasokoN", "yori", "mae"], ["seNpuuki", "yori", "mae"],
+                 ["terebi", "nomigi"], ["tsukue", "yori", "migi"]]
+    loc, concepts = ["nomae", "nomae", "mae", "mae", "nomigi", "migi"], [0, 0, 0, 0, 1, 1]
+    assert "no" not in free_words(sentences, concepts, 1)
+    assert glued_splits(loc, concepts, sentences, 1) == {}
+    other = [["terebi", "no", "mae"], ["tsukue", "no", "migi"]]
+    free = free_words(other, [0, 1], 1)
+    assert "no" in free
+    assert glued_splits(loc, concepts, sentences, 1, free) == {"nomae": ("no", "mae"), "nomigi": ("no", "migi")}
+
+
+def test_min_count_keeps_a_stray_rest_from_splitting():
+    # 'nomae' = 'noma' + 'e' (both 'noma', said once, and 'e', free) or 'no' + 'mae' (said often);
+    # without min_count the longer rest wins, with min_count 2 only 'mae' may be the rest
+    sentences = [["terebi", "nomae"], ["no", "mae"], ["no", "mae"], ["noma"], ["e", "x"], ["e", "y"],
+                 ["no", "migi"], ["e", "migi"]]
+    loc = ["nomae", "mae", "mae", "noma", "mae", "mae", "migi", "migi"]
+    concepts = [0, 0, 0, 0, 0, 0, 1, 1]
+    assert glued_splits(loc, concepts, sentences, 1) == {"nomae": ("noma", "e")}
+    assert glued_splits(loc, concepts, sentences, 1, min_count=2) == {"nomae": ("no", "mae")}
+
+
+# Object words of two categories, 'pasokoN' cut as 'paso koN' in every one of its scenes
+CUT = [["kokowa", "paso", "koN", "no", "mae"], ["paso", "koN", "yori", "migi"], ["paso", "koN", "no", "hidari"],
+       ["terebi", "no", "mae"], ["kokowa", "terebi", "yori", "migi"], ["terebi", "no", "hidari"]]
+CUT_OBJECTS, CATEGORIES = ["paso"] * 3 + ["terebi"] * 3, [0, 0, 0, 1, 1, 1]
+CUT_LOCATION = ["mae", "migi", "hidari", "mae", "migi", "hidari"]
+
+
+def test_an_object_word_cut_in_two_is_joined_with_its_categorys_neighbour():
+    out, obj, pairs = merge_split(CUT, CUT_OBJECTS, CATEGORIES, 2, exclude=CUT_LOCATION)
+    assert pairs == {("paso", "koN")}
+    assert out[:3] == [["kokowa", "pasokoN", "no", "mae"], ["pasokoN", "yori", "migi"], ["pasokoN", "no", "hidari"]]
+    assert out[3:] == CUT[3:]
+    assert obj == ["pasokoN"] * 3 + ["terebi"] * 3
+
+
+def test_words_said_in_every_category_are_not_joined():
+    # 'no' follows 'terebi' in 2 of its 3 scenes, but it stands alone in both categories: free
+    out, _, pairs = merge_split(CUT, CUT_OBJECTS, CATEGORIES, 2, exclude=CUT_LOCATION)
+    assert ("terebi", "no") not in pairs and ("pasokoN", "no") not in pairs
+    # a location word is never joined, even where only one category's scenes say it
+    sentences = [["paso", "mae"], ["paso", "mae"], ["paso", "mae"], ["terebi", "migi"], ["terebi", "migi"],
+                 ["terebi", "hidari"]]
+    loc = ["mae", "mae", "mae", "migi", "migi", "hidari"]
+    assert merge_split(sentences, CUT_OBJECTS, CATEGORIES, 2, exclude=loc)[2] == set()
+    assert merge_split(sentences, CUT_OBJECTS, CATEGORIES, 2)[2] == {("paso", "mae"), ("terebi", "migi")}
+
+
+def test_a_word_cut_in_three_is_joined_in_two_rounds():
+    sentences = [["seN", "pu", "uki", "no", "mae"], ["seN", "pu", "uki", "yori", "migi"], ["seN", "pu", "uki", "no", "mae"],
+                 ["terebi", "no", "mae"], ["terebi", "yori", "migi"], ["terebi", "no", "migi"]]
+    objects = ["seN"] * 3 + ["terebi"] * 3
+    out, obj, pairs = merge_split(sentences, objects, CATEGORIES, 2, exclude=["mae", "migi"])
+    assert out[0] == ["seNpuuki", "no", "mae"] and obj[:3] == ["seNpuuki"] * 3
+    assert merge_split(sentences, objects, CATEGORIES, 2, exclude=["mae", "migi"], rounds=1)[1][0] == "seNpu"
+    assert pairs == {("seN", "pu"), ("seNpu", "uki")}
+
+
+def test_the_docstring_examples_hold():
+    import doctest
+
+    import rescam.inference.glue as glue
+
+    result = doctest.testmod(glue)
+    assert result.attempted >= 2 and result.failed == 0

@@ -247,9 +247,21 @@ _E1_TWO3 = _with(_E1_PAPER_EQ16, "segmentation", channel_two_edit_units=3)   # +
     ("experiment2", "experiment2_block_beam_unglue", {
         _E2_BLOCK_BEAM_NAME + "_finallists_unglue3": _with(_E2_BLOCK_BEAM, "iterative", final_lm="lists",
                                                            final_unglue=3)}),
+    ("experiment2", "experiment2_block_beam_objects", {
+        _E2_BLOCK_BEAM_NAME + "_finallists_unglue3_lists_objects3": _with(
+            _E2_BLOCK_BEAM, "iterative", final_lm="lists", final_unglue=3, final_unglue_scope="lists",
+            final_object_words=3)}),
     ("experiment2_madeup", "experiment2_madeup_block_beam_unglue", {
         _E2_BLOCK_BEAM_NAME + "_finallists_unglue3": _with(_E2_BLOCK_BEAM, "iterative", final_lm="lists",
                                                            final_unglue=3)}),
+    ("experiment2", "experiment2_block_beam_objects_heldout", {
+        _E2_BLOCK_BEAM_NAME + "_finallists_unglue3_lists_objects3": _with(
+            _E2_BLOCK_BEAM, "iterative", final_lm="lists", final_unglue=3, final_unglue_scope="lists",
+            final_object_words=3)}),
+    ("experiment2_madeup", "experiment2_madeup_block_beam_objects", {
+        _E2_BLOCK_BEAM_NAME + "_finallists_unglue3_lists_objects3": _with(
+            _E2_BLOCK_BEAM, "iterative", final_lm="lists", final_unglue=3, final_unglue_scope="lists",
+            final_object_words=3)}),
     ("experiment2_madeup", "experiment2_madeup_block_beam_final_lists", {
         _E2_BLOCK_BEAM_NAME + "_finallists": _with(_E2_BLOCK_BEAM, "iterative", final_lm="lists")}),
     ("experiment2", "experiment2_block_beam_length375", {
