@@ -11,10 +11,11 @@ segmenter's K draws.
 This script reruns one grid cell (same seeds, so the same row as the grid's), keeps what the
 last iteration held, and computes the final iteration both ways from the same Algorithm 1 run,
 so the two differ only in the final LM's corpus. Where the condition sets
-``iterative.final_unglue``, a third final, ``unglued``, pools the lists with their glued location
-words split (``rescam.inference.glue``). Per trial it writes a JSON file with the finals' words
-and scores; ``--summarise DIR`` pairs them (issue 5's bar, McNemar's exact test, Wilcoxon on the
-object PAR; selected against lists, and lists against unglued) into ``DIR/summary.md``.
+``iterative.final_unglue``, ``final_unglue_scope = "lists"`` or ``final_object_words``, the finals
+``unglued``, ``pooled`` and ``objects`` add one step each (:func:`final_settings`;
+``rescam.inference.glue``). Per trial it writes a JSON file with the finals' words and scores;
+``--summarise DIR`` pairs them (issue 5's bar, McNemar's exact test, Wilcoxon on the object PAR;
+selected against lists, then each final against the next) into ``DIR/summary.md``.
 
 Run from the repository root (one trial: about the grid's time per trial plus one final)::
 
