@@ -364,7 +364,9 @@ def pooled_corpus(result: Fit, ids: np.ndarray, vocabs, word_lists, method: Meth
 
 
 def _pooled_free(items, key: str, m: int, scope: str):
-    """The free words (``rescam.inference.glue.free_words``) of every list, or None per list."""
+    """``(free words, min_count)`` for :func:`split_glued`: with ``scope`` "lists" the union of
+    every list's ``free_words`` over its ``key`` blocks and a rest said by ``m`` scenes; else
+    ``(None, 0)``, each list's own free words and any rest (the rule of ``final_unglue`` alone)."""
     if scope != "lists":
         return None, 0
     return set().union(*(free_words(it["sentences"], it[key], m) for it in items)), m
