@@ -64,6 +64,20 @@ def test_best_words_preset_is_the_measured_setting():
     assert exp2.settings(e2.name)[0].model_dump() == expected
 
 
+def test_best_objects_preset_is_the_measured_setting():
+    """configs/best_objects.toml is the condition of experiment2_block_beam_objects and of its
+    held-out trials, key for key, so the numbers its comment quotes are this preset's."""
+    from rescam.grid import load_experiment
+
+    preset = load_config(CONFIGS / "best_objects.toml")
+    for name in ("experiment2_block_beam_objects", "experiment2_block_beam_objects_heldout"):
+        exp = load_experiment(CONFIGS / f"{name}.toml")
+        (cond,) = exp.conditions
+        assert exp.settings(cond.name)[0] == preset, name
+    assert preset.iterative.final_object_words == 3 and preset.iterative.final_unglue_scope == "lists"
+    assert load_config().iterative.final_object_words == 0      # the paper's final by default
+
+
 def test_eq16_words_preset_is_the_measured_setting():
     """configs/eq16_words.toml is the condition of experiment1_block_beam_eq16_two3 and of its
     held-out trials, key for key, and keeps the paper's selection (eq. 16) and alpha^R (1.0); so
