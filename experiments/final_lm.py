@@ -74,9 +74,9 @@ def final_settings(it) -> dict[str, tuple[int, str, int]]:
 
 def run_cell(config: str, condition: str, method: str, n_candidates: int, trial: int) -> dict:
     """Run Algorithm 1 on one cell with the selected list's final LM, then the final iteration
-    again with the K lists of iteration G pooled; both finals' :func:`scores`. When the condition
-    sets ``iterative.final_unglue``, a third final, ``unglued``: the pooled lists with their glued
-    location words split (``rescam.inference.glue``)."""
+    again with the K lists of iteration G pooled; both finals' :func:`scores`. The later finals
+    the condition asks for (:func:`final_settings`: ``unglued``, ``pooled``, ``objects``) from
+    the same run, each with its steps of ``rescam.inference.glue``."""
     inp = cell_inputs(config, condition, method, n_candidates, trial)
     finals = final_settings(inp.cfg.iterative)
     cfg = inp.cfg.model_copy(update={"iterative": inp.cfg.iterative.model_copy(

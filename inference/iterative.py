@@ -345,17 +345,21 @@ def pooled_corpus(result: Fit, ids: np.ndarray, vocabs, word_lists, method: Meth
     and glued ones split, by the categories of C^O (:func:`rescam.inference.glue.merge_split`)."""
     chosen = list(range(len(word_lists)) if chosen is None else chosen)
     items = []
+    objects = objects if method.objects else 0
+    estimate = PARTITION_ESTIMATORS[partition]
     for k in chosen:
         s = draws(result, k)[0]
-        item = {"sentences": [list(u) for u in word_lists[k]], "loc": scene_location_words(result, k, ids, vocabs[k]),
-                "concepts": PARTITION_ESTIMATORS[partition](s["C"].astype(np.int64))[1]}
+        item = {"sentences": [list(u) for u in word_lists[k]], "loc": scene_location_words(result, k, ids, vocabs[k])}
+        if unglue:      # the partition estimates only where a step reads them
+            item["concepts"] = estimate(s["C"].astype(np.int64))[1]
         if method.objects:
             item["obj"] = scene_location_words(result, k, ids, vocabs[k], "z_O")
-            item["categories"] = PARTITION_ESTIMATORS[partition](s["C_O"].astype(np.int64))[1]
+        if objects:
+            item["categories"] = estimate(s["C_O"].astype(np.int64))[1]
         items.append(item)
     if unglue:
         _unglue_items(items, "loc", "concepts", unglue, scope)
-    if objects and method.objects:
+    if objects:
         _join_objects(items, objects, scope)
     sentences = [u for it in items for u in it["sentences"]]
     loc = [w for it in items for w in it["loc"]]
