@@ -183,7 +183,7 @@ def main(argv=None) -> None:
         record = run_cell(args.config, args.condition, args.method, args.candidates, trial)
         path.write_text(json.dumps(record, indent=1))
         a, b = record["selected"], record["lists"]
-        c = record[[f for f in ("lists",) + LATER_FINALS if f in record][-1]]
+        c = next(record[f] for f in reversed(FINALS + LATER_FINALS) if f in record)    # the last final
         print(f"trial {trial}: bar {a['bar']} -> {b['bar']} -> {c['bar']}; object PAR {a['object_par']:.3f} -> "
               f"{b['object_par']:.3f} -> {c['object_par']:.3f}; {' '.join(c['location_words'])}", flush=True)
 

@@ -64,9 +64,10 @@ def _split(w: str, v: str) -> tuple[str, str] | None:
     return None
 
 
-def _check_lengths(words, partition, sentences) -> None:
+def _check_lengths(words, partition, sentences, name: str = "location_words") -> None:
+    """One word and one block per scene, one word sequence per scene; ``name``: the words' field."""
     if not len(words) == len(partition) == len(sentences):
-        raise ValueError(f"location_words, partition, sentences: lengths {len(words)}, "
+        raise ValueError(f"{name}, partition, sentences: lengths {len(words)}, "
                          f"{len(partition)}, {len(sentences)} differ")
 
 
@@ -204,7 +205,7 @@ def merge_split(sentences, object_words, partition, min_utterances: int = 3, fre
     >>> out[0], obj[0], sorted(pairs)
     (['pasokoN', 'no', 'mae'], 'pasokoN', [('paso', 'koN')])
     """
-    _check_lengths(object_words, partition, sentences)
+    _check_lengths(object_words, partition, sentences, "object_words")
     out, obj, joined = [list(u) for u in sentences], list(object_words), set()
     for _ in range(rounds):
         this_free = free_words(out, partition, min_utterances) if free is None else free

@@ -348,12 +348,12 @@ def pooled_corpus(result: Fit, ids: np.ndarray, vocabs, word_lists, method: Meth
     objects = objects if method.objects else 0
     estimate = PARTITION_ESTIMATORS[partition]
     for k in chosen:
-        s = draws(result, k)[0]
         item = {"sentences": [list(u) for u in word_lists[k]], "loc": scene_location_words(result, k, ids, vocabs[k])}
-        if unglue:      # the partition estimates only where a step reads them
-            item["concepts"] = estimate(s["C"].astype(np.int64))[1]
         if method.objects:
             item["obj"] = scene_location_words(result, k, ids, vocabs[k], "z_O")
+        s = draws(result, k)[0] if unglue or objects else None    # the draws and the partition
+        if unglue:                                                 # estimates only where a step reads them
+            item["concepts"] = estimate(s["C"].astype(np.int64))[1]
         if objects:
             item["categories"] = estimate(s["C_O"].astype(np.int64))[1]
         items.append(item)

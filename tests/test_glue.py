@@ -138,3 +138,25 @@ def test_the_docstring_examples_hold():
 
     result = doctest.testmod(glue)
     assert result.attempted >= 2 and result.failed == 0
+
+
+def test_pooled_scope_lends_one_lists_free_words_to_another():
+    # pooled_corpus's steps on two lists of one corpus: list 0 glues 'no' onto every location word
+    # it says with 'no', list 1 says 'no' alone in both concepts; only scope "lists" splits list 0
+    from rescam.inference.iterative import _unglue_items
+
+    def items():
+        glued = {"sentences": [["terebi", "nomae"], ["tsukue", "nomae"], ["pasokoN", "yori", "mae"],
+                               ["seNpuuki", "yori", "mae"], ["terebi", "nomigi"], ["tsukue", "yori", "migi"]],
+                 "loc": ["nomae", "nomae", "mae", "mae", "nomigi", "migi"], "concepts": [0, 0, 0, 0, 1, 1]}
+        apart = {"sentences": [["terebi", "no", "mae"], ["tsukue", "no", "migi"]], "loc": ["mae", "migi"],
+                 "concepts": [0, 1]}
+        return [glued, apart]
+
+    alone = items()
+    _unglue_items(alone, "loc", "concepts", 1, "list")
+    assert alone == items()
+    pooled = items()
+    _unglue_items(pooled, "loc", "concepts", 1, "lists")
+    assert pooled[0]["loc"] == ["mae", "mae", "mae", "mae", "migi", "migi"]
+    assert pooled[0]["sentences"][0] == ["terebi", "no", "mae"] and pooled[1] == items()[1]
